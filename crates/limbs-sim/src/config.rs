@@ -1,0 +1,513 @@
+//! Configuration of one arena: world physics, limbs, terrain, modifiers, task and episode.
+//!
+//! Every struct deserialises from TOML with defaults for missing fields and rejects
+//! unknown fields, so a scenario file states only what differs from the defaults.
+//! [`EnvConfig::validate`] checks every value and names the field on error.
+//!
+//! Units are SI throughout: metres, seconds, kilograms, newtons, newton-metres.
+//! The world frame is Z up with +X the locomotion ("forward") direction.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, SimResult};
+use crate::terrain::TerrainConfig;
+
+/// Global physics settings of the arena.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorldConfig {
+    /// Gravitational acceleration in m/s², pointing along −Z. Default 9.81.
+    pub gravity: f32,
+    /// Coulomb friction coefficient (static and dynamic) of limbs and ground. Default 0.6.
+    pub friction: f32,
+    /// Control step in seconds: one `step` call advances the world by this much. Default 0.02 (50 Hz).
+    pub dt: f32,
+    /// Physics substeps per control step (Rapier's TGS-soft solver iterations, each of which
+    /// integrates `dt / substeps`). Default 4.
+    pub substeps: usize,
+    /// Linear velocity (m/s) above which a body counts as exploded and the episode ends
+    /// with `unstable = true`. Default 100.
+    pub max_linear_speed: f32,
+}
+
+impl Default for WorldConfig {
+    fn default() -> Self {
+        Self {
+            gravity: 9.81,
+            friction: 0.6,
+            dt: 0.02,
+            substeps: 4,
+            max_linear_speed: 100.0,
+        }
+    }
+}
+
+/// How a limb's torque enters the physics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Actuation {
+    /// The paper's model: the limb applies the torque to itself, about its centre of mass,
+    /// in its own frame, as if pushing against the world. Joints pass the effect on.
+    #[serde(rename = "self")]
+    SelfTorque,
+    /// A real motor: the torque acts at the joint to the parent as an action–reaction pair
+    /// (+τ on the limb, −τ on its parent). A limb without a parent has nothing to push
+    /// against and its torque has no effect.
+    Joint,
+}
+
+/// Geometry, mass and actuation of every limb.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LimbConfig {
+    /// Tip-to-tip length of the capsule in metres (cylinder plus both caps). Default 1.0.
+    pub length: f32,
+    /// Capsule radius in metres. Default 0.1. Must be below `length / 2`.
+    pub radius: f32,
+    /// Mass in kg. Default 1.0.
+    pub mass: f32,
+    /// Torque in N·m produced by an action of 1.0 about either axis perpendicular to the limb.
+    /// Default 40 (the scripted controller raises a 6-limb chain fully at 40, four limbs at 30, three at 20).
+    pub max_torque: f32,
+    /// Fraction of `max_torque` available about the limb's own (long) axis. Default 0.05.
+    /// Together with `min_axial_inertia` this bounds spin about the axis, whose natural
+    /// inertia (½·m·r² = 0.005 kg·m² by default) is too small to integrate stably at 50 Hz.
+    pub axial_torque_scale: f32,
+    /// Lower bound on the moment of inertia about the limb axis in kg·m². Default 0.02.
+    pub min_axial_inertia: f32,
+    /// Angular speed cap in rad/s, enforced after every control step. Default 30.
+    pub max_angular_speed: f32,
+    /// Magnet range in limb lengths, measured from the parent end to a free child end. Default 1.33.
+    pub magnet_range: f32,
+    /// Time in seconds over which a new dock is eased in: the joint anchor slides from where
+    /// the child end was to the parent end. Default 0.5.
+    pub dock_time: f32,
+    /// Range, in limb lengths, of the sensor that reports the nearest linkable child end.
+    /// Default 1.33 (the magnet range: it reports what the limb could link to).
+    pub link_sensor_range: f32,
+    /// Spacing in metres of the 9×9 height-grid sensor (it spans 8 spacings). Default 0.25.
+    pub height_grid_spacing: f32,
+    /// Torque model, `"self"` (the paper) or `"joint"`. Default `"self"`.
+    pub actuation: Actuation,
+}
+
+impl Default for LimbConfig {
+    fn default() -> Self {
+        Self {
+            length: 1.0,
+            radius: 0.1,
+            mass: 1.0,
+            max_torque: 40.0,
+            axial_torque_scale: 0.05,
+            min_axial_inertia: 0.02,
+            max_angular_speed: 30.0,
+            magnet_range: 1.33,
+            dock_time: 0.5,
+            link_sensor_range: 1.33,
+            height_grid_spacing: 0.25,
+            actuation: Actuation::SelfTorque,
+        }
+    }
+}
+
+impl LimbConfig {
+    /// Half the length of the capsule's inner segment (m): tip-to-tip length/2 minus radius.
+    pub fn half_segment(&self) -> f32 {
+        0.5 * self.length - self.radius
+    }
+}
+
+/// Underwater setting: extra drag and buoyancy, applied to every limb everywhere.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WaterConfig {
+    /// Whether the arena is under water. Default false.
+    pub enabled: bool,
+    /// Linear damping coefficient (1/s) of each limb: velocity decays as exp(−c·t). Default 1.5.
+    pub linear_drag: f32,
+    /// Angular damping coefficient (1/s). Default 1.5.
+    pub angular_drag: f32,
+    /// Upward buoyant force as a fraction of each limb's weight. Default 0.3.
+    pub buoyancy: f32,
+}
+
+impl Default for WaterConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            linear_drag: 1.5,
+            angular_drag: 1.5,
+            buoyancy: 0.3,
+        }
+    }
+}
+
+/// Random gusts: per limb, a Poisson process of pushes at random points of the limb.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WindConfig {
+    /// Whether gusts blow. Default false.
+    pub enabled: bool,
+    /// Mean gust onsets per second per limb (Poisson rate) while no gust acts on it. Default 0.5.
+    pub rate: f32,
+    /// Gust force in newtons, drawn uniformly from `[magnitude_min, magnitude_max]`. Default 2.
+    pub magnitude_min: f32,
+    /// Upper bound of the gust force in newtons. Default 6.
+    pub magnitude_max: f32,
+    /// Gust duration in seconds (rounded to whole control steps, at least one). Default 0.3.
+    pub duration: f32,
+    /// Largest elevation of the gust direction above or below the horizontal plane in
+    /// degrees: 0 blows horizontally only, 90 draws uniformly on the sphere. Default 30.
+    pub max_elevation_deg: f32,
+}
+
+impl Default for WindConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            rate: 0.5,
+            magnitude_min: 2.0,
+            magnitude_max: 6.0,
+            duration: 0.3,
+            max_elevation_deg: 30.0,
+        }
+    }
+}
+
+/// What the limbs are rewarded for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// Every limb gets the height (m, world Z) of the highest point of its assembly.
+    Standup,
+    /// Every limb gets the +X displacement (m) of its assembly's centre of mass over the step.
+    Locomotion,
+}
+
+/// Initial body plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Morphology {
+    /// Limbs start apart and may link and unlink (the paper's self-assembly).
+    Dynamic,
+    /// Limbs start linked as one straight chain (limb k+1's child end on limb k's parent
+    /// end; limb 0 is the root) and `link` / `unlink` are ignored (the fixed baselines).
+    Chain,
+}
+
+/// Episode structure: limb count, length, body plan and spawn area.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EpisodeConfig {
+    /// Number of limbs. Default 6. Valid: 1..=256.
+    pub num_limbs: usize,
+    /// Steps after which an episode is truncated (time limit, not failure). Default 5000.
+    pub max_steps: usize,
+    /// Initial body plan. Default `dynamic`.
+    pub morphology: Morphology,
+    /// Spawn density: the spawn square has side `spawn_spacing · sqrt(num_limbs)` metres.
+    /// Default 1.5.
+    pub spawn_spacing: f32,
+    /// Gap in metres between the ground and a spawned limb's lowest point. Default 0.02.
+    pub spawn_clearance: f32,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            num_limbs: 6,
+            max_steps: 5000,
+            morphology: Morphology::Dynamic,
+            spawn_spacing: 1.5,
+            spawn_clearance: 0.02,
+        }
+    }
+}
+
+/// Full description of one arena: everything needed to build an [`crate::Env`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvConfig {
+    /// Short name (used in logs and recordings).
+    pub name: String,
+    /// One-line description for `limbs scenarios`.
+    pub description: String,
+    /// Reward definition.
+    pub task: Task,
+    /// Global physics.
+    pub world: WorldConfig,
+    /// Limb geometry and actuation.
+    pub limb: LimbConfig,
+    /// Ground generator.
+    pub terrain: TerrainConfig,
+    /// Underwater modifier.
+    pub water: WaterConfig,
+    /// Wind modifier.
+    pub wind: WindConfig,
+    /// Episode structure.
+    pub episode: EpisodeConfig,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self {
+            name: "custom".into(),
+            description: String::new(),
+            task: Task::Standup,
+            world: WorldConfig::default(),
+            limb: LimbConfig::default(),
+            terrain: TerrainConfig::default(),
+            water: WaterConfig::default(),
+            wind: WindConfig::default(),
+            episode: EpisodeConfig::default(),
+        }
+    }
+}
+
+fn check(ok: bool, field: &str, value: impl std::fmt::Display, expected: &str) -> SimResult<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(SimError::invalid(field, value, expected))
+    }
+}
+
+fn positive(field: &str, v: f32) -> SimResult<()> {
+    check(v.is_finite() && v > 0.0, field, v, "a finite number > 0")
+}
+
+fn non_negative(field: &str, v: f32) -> SimResult<()> {
+    check(v.is_finite() && v >= 0.0, field, v, "a finite number >= 0")
+}
+
+impl EnvConfig {
+    /// Checks every field; the error names the first invalid one and its valid range.
+    pub fn validate(&self) -> SimResult<()> {
+        let w = &self.world;
+        check(
+            w.gravity.is_finite() && (0.0..=100.0).contains(&w.gravity),
+            "world.gravity",
+            w.gravity,
+            "a number in [0, 100] m/s²",
+        )?;
+        check(
+            w.friction.is_finite() && (0.0..=10.0).contains(&w.friction),
+            "world.friction",
+            w.friction,
+            "a number in [0, 10]",
+        )?;
+        check(
+            w.dt.is_finite() && w.dt > 0.0 && w.dt <= 0.1,
+            "world.dt",
+            w.dt,
+            "a number in (0, 0.1] seconds",
+        )?;
+        check(
+            (1..=64).contains(&w.substeps),
+            "world.substeps",
+            w.substeps,
+            "an integer in 1..=64",
+        )?;
+        positive("world.max_linear_speed", w.max_linear_speed)?;
+
+        let l = &self.limb;
+        positive("limb.length", l.length)?;
+        positive("limb.radius", l.radius)?;
+        check(
+            l.radius < 0.5 * l.length,
+            "limb.radius",
+            l.radius,
+            "less than half of limb.length",
+        )?;
+        positive("limb.mass", l.mass)?;
+        non_negative("limb.max_torque", l.max_torque)?;
+        check(
+            l.axial_torque_scale.is_finite() && (0.0..=1.0).contains(&l.axial_torque_scale),
+            "limb.axial_torque_scale",
+            l.axial_torque_scale,
+            "a number in [0, 1]",
+        )?;
+        non_negative("limb.min_axial_inertia", l.min_axial_inertia)?;
+        positive("limb.max_angular_speed", l.max_angular_speed)?;
+        positive("limb.magnet_range", l.magnet_range)?;
+        non_negative("limb.dock_time", l.dock_time)?;
+        non_negative("limb.link_sensor_range", l.link_sensor_range)?;
+        positive("limb.height_grid_spacing", l.height_grid_spacing)?;
+
+        self.terrain.validate()?;
+
+        let wa = &self.water;
+        non_negative("water.linear_drag", wa.linear_drag)?;
+        non_negative("water.angular_drag", wa.angular_drag)?;
+        check(
+            wa.buoyancy.is_finite() && (0.0..=1.0).contains(&wa.buoyancy),
+            "water.buoyancy",
+            wa.buoyancy,
+            "a fraction of the weight in [0, 1]",
+        )?;
+
+        let wi = &self.wind;
+        non_negative("wind.rate", wi.rate)?;
+        non_negative("wind.magnitude_min", wi.magnitude_min)?;
+        check(
+            wi.magnitude_max.is_finite() && wi.magnitude_max >= wi.magnitude_min,
+            "wind.magnitude_max",
+            wi.magnitude_max,
+            "a finite number >= wind.magnitude_min",
+        )?;
+        positive("wind.duration", wi.duration)?;
+        check(
+            wi.max_elevation_deg.is_finite() && (0.0..=90.0).contains(&wi.max_elevation_deg),
+            "wind.max_elevation_deg",
+            wi.max_elevation_deg,
+            "an angle in [0, 90] degrees",
+        )?;
+
+        let e = &self.episode;
+        check(
+            (1..=256).contains(&e.num_limbs),
+            "episode.num_limbs",
+            e.num_limbs,
+            "an integer in 1..=256",
+        )?;
+        check(
+            e.max_steps >= 1,
+            "episode.max_steps",
+            e.max_steps,
+            "an integer >= 1",
+        )?;
+        positive("episode.spawn_spacing", e.spawn_spacing)?;
+        non_negative("episode.spawn_clearance", e.spawn_clearance)?;
+        Ok(())
+    }
+
+    /// Parses a TOML document into a config (defaults fill missing fields) and validates it.
+    pub fn from_toml_str(text: &str, source_name: &str) -> SimResult<Self> {
+        let cfg: EnvConfig = toml::from_str(text).map_err(|e| SimError::ScenarioParse {
+            source_name: source_name.to_string(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Serialises the config (every field, defaults included) as TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).expect("EnvConfig always serialises")
+    }
+
+    /// Applies `key=value` overrides with dotted keys (`limb.max_torque=10`,
+    /// `episode.num_limbs=12`, `terrain.kind="flat"`); values are TOML literals, and a bare
+    /// word that is not one is taken as a string. Validates the result.
+    pub fn with_overrides(&self, overrides: &[String]) -> SimResult<Self> {
+        let mut doc = toml::Value::try_from(self).expect("EnvConfig always serialises");
+        for item in overrides {
+            let (key, raw) = item.split_once('=').ok_or_else(|| SimError::Override {
+                key: item.clone(),
+                message: "expected KEY=VALUE".into(),
+            })?;
+            let key = key.trim();
+            let value = parse_toml_literal(raw.trim());
+            set_dotted(&mut doc, key, value).map_err(|message| SimError::Override {
+                key: key.to_string(),
+                message,
+            })?;
+        }
+        let cfg: EnvConfig = doc
+            .try_into()
+            .map_err(|e: toml::de::Error| SimError::Override {
+                key: overrides.join(" "),
+                message: e.to_string(),
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+/// Parses a TOML literal (`1.5`, `true`, `"x"`, `[1, 2]`); falls back to a plain string.
+pub fn parse_toml_literal(raw: &str) -> toml::Value {
+    let wrapped = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&wrapped) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+/// Sets `a.b.c = value` inside a TOML value tree; every parent must already exist.
+pub fn set_dotted(doc: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().ok_or("empty key")?;
+    let mut node = doc;
+    for p in parts {
+        node = node.get_mut(p).ok_or_else(|| format!("no section `{p}`"))?;
+    }
+    let table = node
+        .as_table_mut()
+        .ok_or_else(|| "parent is not a table".to_string())?;
+    if !table.contains_key(last) {
+        // Allow new keys only inside tagged enums (e.g. terrain parameters); serde then
+        // rejects names that do not exist, with its own message.
+        if !table.contains_key("kind") {
+            return Err(format!("unknown field `{last}`"));
+        }
+    }
+    // Keep the type of an existing float when an integer literal is given.
+    let value = match (table.get(last), value) {
+        (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+        (_, v) => v,
+    };
+    table.insert(last.to_string(), value);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        EnvConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn zero_limbs_names_the_field() {
+        let mut c = EnvConfig::default();
+        c.episode.num_limbs = 0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("episode.num_limbs") && e.contains("1..=256"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn negative_radius_names_the_field() {
+        let mut c = EnvConfig::default();
+        c.limb.radius = -0.1;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("limb.radius") && e.contains("> 0"), "{e}");
+    }
+
+    #[test]
+    fn overrides_apply_and_validate() {
+        let c = EnvConfig::default()
+            .with_overrides(&["limb.max_torque=7".into(), "episode.num_limbs=12".into()])
+            .unwrap();
+        assert_eq!(c.limb.max_torque, 7.0);
+        assert_eq!(c.episode.num_limbs, 12);
+        let e = EnvConfig::default()
+            .with_overrides(&["limb.radius=-1".into()])
+            .unwrap_err();
+        assert!(e.to_string().contains("limb.radius"));
+        let e = EnvConfig::default()
+            .with_overrides(&["limb.colour=3".into()])
+            .unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+    }
+
+    #[test]
+    fn unknown_toml_field_is_rejected() {
+        let e = EnvConfig::from_toml_str("[limb]\nlenght = 2.0\n", "test").unwrap_err();
+        assert!(e.to_string().contains("lenght"), "{e}");
+    }
+}

@@ -1,0 +1,39 @@
+//! # limbs-sim
+//!
+//! The arena of *limbs*: primitive limbs in a Rapier physics world that link up into
+//! assemblies of their own design (Pathak et al., NeurIPS 2019, "Learning to Control
+//! Self-Assembling Morphologies").
+//!
+//! * [`Env`] — one arena with a Gymnasium-like `reset` / `step` API;
+//!   [`VecEnv`] — a batch of arenas stepped together (same-step auto-reset, optional threads).
+//! * [`EnvConfig`] — every parameter, in SI units, Z up, +X forward; [`scenario`] — the
+//!   named, data-driven scenarios of the paper's tables.
+//! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom.
+//! * [`record`] — the JSON episode format read by the viewers and by analysis.
+//! * [`controllers`] — a random policy and a scripted PD controller (the task's ceiling).
+
+pub mod config;
+pub mod controllers;
+pub mod env;
+pub mod error;
+pub mod graph;
+pub mod limb;
+pub mod obs;
+pub mod physics;
+pub mod record;
+pub mod scenario;
+pub mod terrain;
+pub mod vec_env;
+pub mod wind;
+
+pub use config::{
+    Actuation, EnvConfig, EpisodeConfig, LimbConfig, Morphology, Task, WaterConfig, WindConfig,
+    WorldConfig,
+};
+pub use env::{Env, EpisodeStats, LimbAction, StepOutcome};
+pub use error::{SimError, SimResult};
+pub use graph::AssemblyGraph;
+pub use limb::LimbState;
+pub use obs::{Touch, OBS_DIM};
+pub use terrain::{Generator, Terrain, TerrainConfig};
+pub use vec_env::VecEnv;

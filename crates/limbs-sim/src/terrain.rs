@@ -1,0 +1,641 @@
+//! The ground: a grid of box tiles with their own heights, built by named generators.
+//!
+//! The grid covers `x ∈ [x_min, x_min + tiles_x·tile_size)` and
+//! `y ∈ [−tiles_y·tile_size/2, +tiles_y·tile_size/2)` in the world frame (Z up, +X forward).
+//! Tile `(ix, iy)` is stored at index `iy·tiles_x + ix`. Every solid tile is a box from the
+//! pit floor up to its top height, so tiles are thick and nothing tunnels through them. A
+//! missing tile (a hole) drops to the pit floor, a slab at `z = −pit_depth` that extends
+//! [`PIT_MARGIN`] metres beyond the grid on every side: nothing falls forever.
+
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{SimError, SimResult};
+
+/// How far (m) the pit floor extends beyond the tile grid on every side.
+pub const PIT_MARGIN: f32 = 60.0;
+
+/// Parameters of the procedural ground; the generator decides the tile heights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TerrainConfig {
+    /// Edge length of a square tile in metres. Default 1.0.
+    pub tile_size: f32,
+    /// X coordinate (m) of the back edge of the grid. Default −20.
+    pub x_min: f32,
+    /// Number of tiles along X. Default 40.
+    pub tiles_x: usize,
+    /// Number of tiles along Y (the grid is centred on y = 0). Default 40.
+    pub tiles_y: usize,
+    /// Depth (m) of the pit floor below z = 0. Default 3.
+    pub pit_depth: f32,
+    /// X (m) from which the generator's features begin; tiles whose centre lies before it are
+    /// flat at height 0 (so that limbs spawn on clear ground). `None`: everywhere. Default `None`.
+    pub feature_start: Option<f32>,
+    /// Centre of the spawn square along X (m); the square is centred on y = 0. Default 0.
+    pub spawn_x: f32,
+    /// The generator and its parameters.
+    pub generator: Generator,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        Self {
+            tile_size: 1.0,
+            x_min: -20.0,
+            tiles_x: 40,
+            tiles_y: 40,
+            pit_depth: 3.0,
+            feature_start: None,
+            spawn_x: 0.0,
+            generator: Generator::Flat,
+        }
+    }
+}
+
+/// A named terrain generator. Heights are tile tops in metres above z = 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Generator {
+    /// Every tile at height 0.
+    Flat,
+    /// Independent uniform tile heights in `[0, max_height]` (the locomotion training ground).
+    Bumpy(BumpyParams),
+    /// Bumps from two modes: with probability `p_high` a tile is uniform in
+    /// `[high_min, high_max]`, else uniform in `[0, low_max]`.
+    Bimodal(BimodalParams),
+    /// Rows rising along +X: every `rows_per_step` rows the height grows by `step_height`.
+    Stairs(StairsParams),
+    /// Periodic raised rows across the track: in every `period_rows` rows the first
+    /// `hurdle_rows` are raised to `height`.
+    Hurdles(HurdlesParams),
+    /// Alternating platforms and holes along +X: `platform_rows` solid rows, then `gap_rows`
+    /// removed rows, repeated.
+    Gaps(GapsParams),
+    /// A corridor along +X, `corridor_tiles` wide and centred on y = 0, between walls of
+    /// `wall_height`; the corridor floor has uniform bumps in `[0, bump_height]`.
+    Valley(ValleyParams),
+}
+
+/// Parameters of [`Generator::Bumpy`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BumpyParams {
+    /// Highest tile top in metres. Default 0.15.
+    pub max_height: f32,
+}
+impl Default for BumpyParams {
+    fn default() -> Self {
+        Self { max_height: 0.15 }
+    }
+}
+
+/// Parameters of [`Generator::Bimodal`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BimodalParams {
+    /// Upper bound of the low mode (m). Default 0.1.
+    pub low_max: f32,
+    /// Lower bound of the high mode (m). Default 0.25.
+    pub high_min: f32,
+    /// Upper bound of the high mode (m). Default 0.35.
+    pub high_max: f32,
+    /// Probability that a tile belongs to the high mode. Default 0.3.
+    pub p_high: f32,
+}
+impl Default for BimodalParams {
+    fn default() -> Self {
+        Self {
+            low_max: 0.1,
+            high_min: 0.25,
+            high_max: 0.35,
+            p_high: 0.3,
+        }
+    }
+}
+
+/// Parameters of [`Generator::Stairs`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StairsParams {
+    /// Rise of one step (m). Default 0.1.
+    pub step_height: f32,
+    /// Rows of tiles per step. Default 1.
+    pub rows_per_step: usize,
+}
+impl Default for StairsParams {
+    fn default() -> Self {
+        Self {
+            step_height: 0.1,
+            rows_per_step: 1,
+        }
+    }
+}
+
+/// Parameters of [`Generator::Hurdles`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HurdlesParams {
+    /// Height of a hurdle (m). Default 0.25.
+    pub height: f32,
+    /// Rows in one period. Default 4.
+    pub period_rows: usize,
+    /// Raised rows at the start of each period. Default 1.
+    pub hurdle_rows: usize,
+}
+impl Default for HurdlesParams {
+    fn default() -> Self {
+        Self {
+            height: 0.25,
+            period_rows: 4,
+            hurdle_rows: 1,
+        }
+    }
+}
+
+/// Parameters of [`Generator::Gaps`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GapsParams {
+    /// Solid rows of each period. Default 2.
+    pub platform_rows: usize,
+    /// Removed rows of each period. Default 1.
+    pub gap_rows: usize,
+}
+impl Default for GapsParams {
+    fn default() -> Self {
+        Self {
+            platform_rows: 2,
+            gap_rows: 1,
+        }
+    }
+}
+
+/// Parameters of [`Generator::Valley`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ValleyParams {
+    /// Width of the corridor in tiles. Default 4.
+    pub corridor_tiles: usize,
+    /// Height of the walls (m). Default 1.0.
+    pub wall_height: f32,
+    /// Highest bump of the corridor floor (m). Default 0.15.
+    pub bump_height: f32,
+}
+impl Default for ValleyParams {
+    fn default() -> Self {
+        Self {
+            corridor_tiles: 4,
+            wall_height: 1.0,
+            bump_height: 0.15,
+        }
+    }
+}
+
+fn check_height(field: &str, v: f32) -> SimResult<()> {
+    if v.is_finite() && (0.0..=20.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(SimError::invalid(field, v, "a height in [0, 20] m"))
+    }
+}
+
+fn check_rows(field: &str, v: usize) -> SimResult<()> {
+    if (1..=1000).contains(&v) {
+        Ok(())
+    } else {
+        Err(SimError::invalid(field, v, "an integer in 1..=1000"))
+    }
+}
+
+impl TerrainConfig {
+    /// Checks every field; the error names the field and its valid range.
+    pub fn validate(&self) -> SimResult<()> {
+        if !(self.tile_size.is_finite() && self.tile_size >= 0.05 && self.tile_size <= 100.0) {
+            return Err(SimError::invalid(
+                "terrain.tile_size",
+                self.tile_size,
+                "a size in [0.05, 100] m",
+            ));
+        }
+        if !(1..=2000).contains(&self.tiles_x) {
+            return Err(SimError::invalid(
+                "terrain.tiles_x",
+                self.tiles_x,
+                "1..=2000",
+            ));
+        }
+        if !(1..=2000).contains(&self.tiles_y) {
+            return Err(SimError::invalid(
+                "terrain.tiles_y",
+                self.tiles_y,
+                "1..=2000",
+            ));
+        }
+        if !self.x_min.is_finite() {
+            return Err(SimError::invalid(
+                "terrain.x_min",
+                self.x_min,
+                "a finite number",
+            ));
+        }
+        if !self.spawn_x.is_finite() {
+            return Err(SimError::invalid(
+                "terrain.spawn_x",
+                self.spawn_x,
+                "a finite number",
+            ));
+        }
+        if !(self.pit_depth.is_finite() && self.pit_depth >= 0.5 && self.pit_depth <= 100.0) {
+            return Err(SimError::invalid(
+                "terrain.pit_depth",
+                self.pit_depth,
+                "a depth in [0.5, 100] m",
+            ));
+        }
+        if let Some(f) = self.feature_start {
+            if !f.is_finite() {
+                return Err(SimError::invalid(
+                    "terrain.feature_start",
+                    f,
+                    "a finite number",
+                ));
+            }
+        }
+        let g = "terrain.generator";
+        match &self.generator {
+            Generator::Flat => {}
+            Generator::Bumpy(p) => check_height(&format!("{g}.max_height"), p.max_height)?,
+            Generator::Bimodal(p) => {
+                check_height(&format!("{g}.low_max"), p.low_max)?;
+                check_height(&format!("{g}.high_min"), p.high_min)?;
+                check_height(&format!("{g}.high_max"), p.high_max)?;
+                if p.high_max < p.high_min {
+                    return Err(SimError::invalid(
+                        &format!("{g}.high_max"),
+                        p.high_max,
+                        "a height >= high_min",
+                    ));
+                }
+                if !(p.p_high.is_finite() && (0.0..=1.0).contains(&p.p_high)) {
+                    return Err(SimError::invalid(
+                        &format!("{g}.p_high"),
+                        p.p_high,
+                        "a probability in [0, 1]",
+                    ));
+                }
+            }
+            Generator::Stairs(p) => {
+                check_height(&format!("{g}.step_height"), p.step_height)?;
+                check_rows(&format!("{g}.rows_per_step"), p.rows_per_step)?;
+            }
+            Generator::Hurdles(p) => {
+                check_height(&format!("{g}.height"), p.height)?;
+                check_rows(&format!("{g}.period_rows"), p.period_rows)?;
+                if p.hurdle_rows > p.period_rows {
+                    return Err(SimError::invalid(
+                        &format!("{g}.hurdle_rows"),
+                        p.hurdle_rows,
+                        "an integer in 0..=period_rows",
+                    ));
+                }
+            }
+            Generator::Gaps(p) => {
+                check_rows(&format!("{g}.platform_rows"), p.platform_rows)?;
+                check_rows(&format!("{g}.gap_rows"), p.gap_rows)?;
+            }
+            Generator::Valley(p) => {
+                check_rows(&format!("{g}.corridor_tiles"), p.corridor_tiles)?;
+                if p.corridor_tiles > self.tiles_y {
+                    return Err(SimError::invalid(
+                        &format!("{g}.corridor_tiles"),
+                        p.corridor_tiles,
+                        "at most terrain.tiles_y",
+                    ));
+                }
+                check_height(&format!("{g}.wall_height"), p.wall_height)?;
+                check_height(&format!("{g}.bump_height"), p.bump_height)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Half-width (m, along Y) of the band in which limbs may spawn: the corridor of a
+    /// valley, else the whole grid.
+    pub fn spawn_half_width(&self) -> f32 {
+        let tiles = match &self.generator {
+            Generator::Valley(p) => p.corridor_tiles,
+            _ => self.tiles_y,
+        };
+        0.5 * tiles as f32 * self.tile_size
+    }
+}
+
+/// A generated ground: tile tops and holes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Terrain {
+    /// Tile edge length (m).
+    pub tile_size: f32,
+    /// X (m) of the grid's back edge.
+    pub x_min: f32,
+    /// Y (m) of the grid's right edge (−tiles_y·tile_size/2).
+    pub y_min: f32,
+    /// Tiles along X.
+    pub tiles_x: usize,
+    /// Tiles along Y.
+    pub tiles_y: usize,
+    /// Top height (m, world Z) of tile `iy·tiles_x + ix`; `None` for a hole.
+    pub heights: Vec<Option<f32>>,
+    /// Z (m) of the top of the pit floor.
+    pub pit_floor: f32,
+}
+
+/// A solid box of the ground in world coordinates (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundBox {
+    /// Lower corner (x, y, z).
+    pub min: [f32; 3],
+    /// Upper corner (x, y, z).
+    pub max: [f32; 3],
+}
+
+impl Terrain {
+    /// Runs the configured generator with `rng`. The config must be valid.
+    pub fn generate(cfg: &TerrainConfig, rng: &mut ChaCha8Rng) -> Self {
+        let (nx, ny) = (cfg.tiles_x, cfg.tiles_y);
+        let mut heights = vec![Some(0.0f32); nx * ny];
+        let ts = cfg.tile_size;
+        let feature_row0 = cfg
+            .feature_start
+            .map(|f| ((f - cfg.x_min) / ts).ceil().max(0.0) as usize)
+            .unwrap_or(0);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let h = &mut heights[iy * nx + ix];
+                let is_feature = ix >= feature_row0;
+                let row = ix.saturating_sub(feature_row0);
+                *h = match &cfg.generator {
+                    Generator::Flat => Some(0.0),
+                    Generator::Bumpy(p) => Some(if is_feature {
+                        rng.random::<f32>() * p.max_height
+                    } else {
+                        0.0
+                    }),
+                    Generator::Bimodal(p) => Some(if !is_feature {
+                        0.0
+                    } else if rng.random::<f32>() < p.p_high {
+                        p.high_min + rng.random::<f32>() * (p.high_max - p.high_min)
+                    } else {
+                        rng.random::<f32>() * p.low_max
+                    }),
+                    Generator::Stairs(p) => Some(if is_feature {
+                        (row / p.rows_per_step + 1) as f32 * p.step_height
+                    } else {
+                        0.0
+                    }),
+                    Generator::Hurdles(p) => {
+                        Some(if is_feature && row % p.period_rows < p.hurdle_rows {
+                            p.height
+                        } else {
+                            0.0
+                        })
+                    }
+                    Generator::Gaps(p) => {
+                        let period = p.platform_rows + p.gap_rows;
+                        // The first feature rows are a gap, so that the spawn platform ends in one.
+                        if is_feature && row % period < p.gap_rows {
+                            None
+                        } else {
+                            Some(0.0)
+                        }
+                    }
+                    Generator::Valley(p) => {
+                        let lo = (ny - p.corridor_tiles) / 2;
+                        let inside = iy >= lo && iy < lo + p.corridor_tiles;
+                        Some(if !inside {
+                            p.wall_height
+                        } else if is_feature {
+                            rng.random::<f32>() * p.bump_height
+                        } else {
+                            0.0
+                        })
+                    }
+                };
+            }
+        }
+        Self {
+            tile_size: ts,
+            x_min: cfg.x_min,
+            y_min: -0.5 * ny as f32 * ts,
+            tiles_x: nx,
+            tiles_y: ny,
+            heights,
+            pit_floor: -cfg.pit_depth,
+        }
+    }
+
+    /// Tile indices containing world point (x, y), or `None` outside the grid.
+    #[inline]
+    pub fn tile_at(&self, x: f32, y: f32) -> Option<(usize, usize)> {
+        let fx = (x - self.x_min) / self.tile_size;
+        let fy = (y - self.y_min) / self.tile_size;
+        if fx >= 0.0 && fy >= 0.0 && fx < self.tiles_x as f32 && fy < self.tiles_y as f32 {
+            Some((fx as usize, fy as usize))
+        } else {
+            None
+        }
+    }
+
+    /// Surface height (m, world Z) under world point (x, y): the tile top, or the pit floor
+    /// in a hole or outside the grid.
+    #[inline]
+    pub fn height_at(&self, x: f32, y: f32) -> f32 {
+        match self.tile_at(x, y) {
+            Some((ix, iy)) => self.heights[iy * self.tiles_x + ix].unwrap_or(self.pit_floor),
+            None => self.pit_floor,
+        }
+    }
+
+    /// Fills `out` (row-major, `side × side`, rows along +Y, columns along +X) with the
+    /// surface heights on a world-aligned square grid of `side × side` points, `spacing`
+    /// metres apart, centred on (cx, cy).
+    pub fn sample_grid(&self, cx: f32, cy: f32, spacing: f32, side: usize, out: &mut [f32]) {
+        let half = (side as f32 - 1.0) * 0.5;
+        for r in 0..side {
+            let y = cy + (r as f32 - half) * spacing;
+            for c in 0..side {
+                let x = cx + (c as f32 - half) * spacing;
+                out[r * side + c] = self.height_at(x, y);
+            }
+        }
+    }
+
+    /// Distance (m) from world point `p` to the ground (tiles and pit floor); 0 inside.
+    /// Only tiles within `reach` metres of `p` are considered (farther ones return `reach`).
+    pub fn distance_to_ground(&self, p: [f32; 3], reach: f32) -> f32 {
+        let mut best = (p[2] - self.pit_floor).max(0.0).min(reach);
+        let ts = self.tile_size;
+        let ix0 = ((p[0] - reach - self.x_min) / ts).floor().max(0.0) as isize;
+        let ix1 = ((p[0] + reach - self.x_min) / ts).floor() as isize;
+        let iy0 = ((p[1] - reach - self.y_min) / ts).floor().max(0.0) as isize;
+        let iy1 = ((p[1] + reach - self.y_min) / ts).floor() as isize;
+        let ix1 = ix1.min(self.tiles_x as isize - 1);
+        let iy1 = iy1.min(self.tiles_y as isize - 1);
+        for iy in iy0..=iy1 {
+            for ix in ix0..=ix1 {
+                let Some(top) = self.heights[iy as usize * self.tiles_x + ix as usize] else {
+                    continue;
+                };
+                let x0 = self.x_min + ix as f32 * ts;
+                let y0 = self.y_min + iy as f32 * ts;
+                let dx = (x0 - p[0]).max(p[0] - (x0 + ts)).max(0.0);
+                let dy = (y0 - p[1]).max(p[1] - (y0 + ts)).max(0.0);
+                let dz = (self.pit_floor - p[2]).max(p[2] - top).max(0.0);
+                best = best.min((dx * dx + dy * dy + dz * dz).sqrt());
+            }
+        }
+        best
+    }
+
+    /// The solid boxes of the ground: runs of equal-height tiles along X merged into one box
+    /// each, every box reaching down to the pit floor, plus the pit floor slab itself (last).
+    pub fn boxes(&self) -> Vec<GroundBox> {
+        let mut out = Vec::new();
+        let ts = self.tile_size;
+        for iy in 0..self.tiles_y {
+            let mut ix = 0;
+            while ix < self.tiles_x {
+                let Some(top) = self.heights[iy * self.tiles_x + ix] else {
+                    ix += 1;
+                    continue;
+                };
+                let start = ix;
+                while ix + 1 < self.tiles_x && self.heights[iy * self.tiles_x + ix + 1] == Some(top)
+                {
+                    ix += 1;
+                }
+                out.push(GroundBox {
+                    min: [
+                        self.x_min + start as f32 * ts,
+                        self.y_min + iy as f32 * ts,
+                        self.pit_floor,
+                    ],
+                    max: [
+                        self.x_min + (ix + 1) as f32 * ts,
+                        self.y_min + (iy + 1) as f32 * ts,
+                        top.max(self.pit_floor + 0.01),
+                    ],
+                });
+                ix += 1;
+            }
+        }
+        out.push(GroundBox {
+            min: [
+                self.x_min - PIT_MARGIN,
+                self.y_min - PIT_MARGIN,
+                self.pit_floor - 1.0,
+            ],
+            max: [
+                self.x_max() + PIT_MARGIN,
+                -self.y_min + PIT_MARGIN,
+                self.pit_floor,
+            ],
+        });
+        out
+    }
+
+    /// X (m) of the grid's front edge.
+    pub fn x_max(&self) -> f32 {
+        self.x_min + self.tiles_x as f32 * self.tile_size
+    }
+
+    /// Highest tile top (m).
+    pub fn max_height(&self) -> f32 {
+        self.heights
+            .iter()
+            .flatten()
+            .fold(self.pit_floor, |a, &b| a.max(b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn gen(g: Generator) -> Terrain {
+        let cfg = TerrainConfig {
+            generator: g,
+            feature_start: Some(0.0),
+            ..TerrainConfig::default()
+        };
+        cfg.validate().unwrap();
+        Terrain::generate(&cfg, &mut ChaCha8Rng::seed_from_u64(1))
+    }
+
+    #[test]
+    fn height_at_matches_tile_array() {
+        let t = gen(Generator::Bumpy(BumpyParams::default()));
+        for iy in 0..t.tiles_y {
+            for ix in 0..t.tiles_x {
+                let x = t.x_min + (ix as f32 + 0.37) * t.tile_size;
+                let y = t.y_min + (iy as f32 + 0.81) * t.tile_size;
+                assert_eq!(Some(t.height_at(x, y)), t.heights[iy * t.tiles_x + ix]);
+            }
+        }
+        assert_eq!(t.height_at(t.x_max() + 1.0, 0.0), t.pit_floor);
+    }
+
+    #[test]
+    fn stairs_rise_along_x() {
+        let t = gen(Generator::Stairs(StairsParams::default()));
+        let a = t.height_at(0.5, 0.0);
+        let b = t.height_at(1.5, 0.0);
+        assert!((b - a - 0.1).abs() < 1e-6 && t.height_at(-0.5, 0.0) == 0.0);
+    }
+
+    #[test]
+    fn gaps_are_holes_to_the_pit() {
+        let t = gen(Generator::Gaps(GapsParams::default()));
+        assert_eq!(t.height_at(0.5, 0.0), t.pit_floor);
+        assert_eq!(t.height_at(1.5, 0.0), 0.0);
+        assert_eq!(t.height_at(3.5, 0.0), t.pit_floor);
+    }
+
+    #[test]
+    fn valley_has_walls() {
+        let t = gen(Generator::Valley(ValleyParams::default()));
+        assert_eq!(t.height_at(0.5, 15.0), 1.0);
+        assert!(t.height_at(0.5, 0.5) <= 0.15);
+    }
+
+    #[test]
+    fn boxes_cover_the_surface() {
+        let t = gen(Generator::Hurdles(HurdlesParams::default()));
+        let boxes = t.boxes();
+        for iy in 0..t.tiles_y {
+            for ix in 0..t.tiles_x {
+                let x = t.x_min + (ix as f32 + 0.5) * t.tile_size;
+                let y = t.y_min + (iy as f32 + 0.5) * t.tile_size;
+                let top = boxes
+                    .iter()
+                    .filter(|b| b.min[0] <= x && x < b.max[0] && b.min[1] <= y && y < b.max[1])
+                    .map(|b| b.max[2])
+                    .fold(f32::MIN, f32::max);
+                assert_eq!(top, t.height_at(x, y));
+            }
+        }
+    }
+
+    #[test]
+    fn distance_to_ground() {
+        let t = gen(Generator::Flat);
+        assert!((t.distance_to_ground([0.3, 0.2, 0.5], 1.0) - 0.5).abs() < 1e-6);
+        assert_eq!(t.distance_to_ground([0.3, 0.2, -0.1], 1.0), 0.0);
+        let g = gen(Generator::Gaps(GapsParams::default()));
+        // In the middle of the first 1 m gap, 0.2 m below the tile tops: 0.5 m to each wall.
+        let d = g.distance_to_ground([0.5, 0.0, -0.2], 2.0);
+        assert!((d - 0.5).abs() < 1e-5, "{d}");
+    }
+}

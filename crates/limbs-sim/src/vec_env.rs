@@ -1,0 +1,197 @@
+//! A batch of arenas stepped together, with same-step auto-reset and optional threads.
+//!
+//! Buffers are contiguous and environment-major: observations are
+//! `num_envs × num_limbs × OBS_DIM`, rewards `num_envs × num_limbs`, flags `num_envs`.
+//! When an episode ends in `step`, its final observation is copied to
+//! [`VecEnv::final_observations`] (for bootstrapping a truncated episode), its stats are
+//! queued in [`VecEnv::finished_episodes`], and the environment is reset at once, so the
+//! observation returned for it is the first of the next episode (Stable-Baselines' and
+//! EnvPool's convention).
+
+use rayon::prelude::*;
+
+use crate::config::EnvConfig;
+use crate::env::{Env, EpisodeStats, LimbAction, StepOutcome};
+use crate::error::{SimError, SimResult};
+use crate::obs::OBS_DIM;
+
+/// Seed of environment `k` of a batch seeded with `seed`: independent streams, reproducible.
+pub fn env_seed(seed: u64, k: usize) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add((k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03))
+        ^ 0x5851_F42D_4C95_7F2D
+}
+
+/// A finished episode, as reported by [`VecEnv::finished_episodes`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FinishedEpisode {
+    /// Index of the environment in the batch.
+    pub env: usize,
+    /// Its totals.
+    pub stats: EpisodeStats,
+}
+
+/// `num_envs` arenas of the same config.
+pub struct VecEnv {
+    envs: Vec<Env>,
+    pool: Option<rayon::ThreadPool>,
+    outcomes: Vec<StepOutcome>,
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    rewards: Vec<f32>,
+    finished: Vec<FinishedEpisode>,
+    num_limbs: usize,
+}
+
+impl VecEnv {
+    /// Builds `num_envs` arenas seeded by [`env_seed`]; `threads > 1` steps them on a
+    /// dedicated pool of that many threads (results are identical for any thread count).
+    pub fn new(cfg: EnvConfig, num_envs: usize, seed: u64, threads: usize) -> SimResult<Self> {
+        if num_envs == 0 {
+            return Err(SimError::invalid("num_envs", 0, "an integer >= 1"));
+        }
+        if threads == 0 {
+            return Err(SimError::invalid("threads", 0, "an integer >= 1"));
+        }
+        let envs = (0..num_envs)
+            .map(|k| Env::new(cfg.clone(), env_seed(seed, k)))
+            .collect::<SimResult<Vec<_>>>()?;
+        let pool = (threads > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool")
+        });
+        let n = cfg.episode.num_limbs;
+        let mut v = Self {
+            envs,
+            pool,
+            outcomes: vec![StepOutcome::default(); num_envs],
+            obs: vec![0.0; num_envs * n * OBS_DIM],
+            final_obs: vec![0.0; num_envs * n * OBS_DIM],
+            rewards: vec![0.0; num_envs * n],
+            finished: Vec::new(),
+            num_limbs: n,
+        };
+        v.gather();
+        Ok(v)
+    }
+
+    /// Number of environments.
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Limbs per environment.
+    pub fn num_limbs(&self) -> usize {
+        self.num_limbs
+    }
+
+    /// Steps every environment with its slice of `actions` (`num_envs × num_limbs`,
+    /// environment-major); ended episodes are reset at once (see the module docs).
+    pub fn step(&mut self, actions: &[LimbAction]) -> SimResult<()> {
+        let n = self.num_limbs;
+        if actions.len() != self.envs.len() * n {
+            return Err(SimError::ActionCount {
+                expected: self.envs.len() * n,
+                got: actions.len(),
+            });
+        }
+        let work = |(env, (acts, out)): (&mut Env, (&[LimbAction], &mut StepOutcome))| {
+            let o = env.step(acts)?;
+            *out = o;
+            Ok::<_, SimError>(())
+        };
+        let results: Vec<SimResult<()>> = match &self.pool {
+            Some(pool) => pool.install(|| {
+                self.envs
+                    .par_iter_mut()
+                    .zip(actions.par_chunks(n).zip(self.outcomes.par_iter_mut()))
+                    .map(work)
+                    .collect()
+            }),
+            None => self
+                .envs
+                .iter_mut()
+                .zip(actions.chunks(n).zip(self.outcomes.iter_mut()))
+                .map(work)
+                .collect(),
+        };
+        for (k, r) in results.into_iter().enumerate() {
+            r.map_err(|e| match e {
+                SimError::NonFiniteAction {
+                    limb,
+                    component,
+                    value,
+                } => SimError::NonFiniteAction {
+                    limb: k * n + limb,
+                    component,
+                    value,
+                },
+                other => other,
+            })?;
+        }
+        let stride = n * OBS_DIM;
+        for k in 0..self.envs.len() {
+            let o = self.outcomes[k];
+            let env = &mut self.envs[k];
+            self.rewards[k * n..(k + 1) * n].copy_from_slice(env.rewards());
+            if o.terminated || o.truncated {
+                self.final_obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
+                self.finished.push(FinishedEpisode {
+                    env: k,
+                    stats: *env.episode_stats(),
+                });
+                env.reset(None);
+            }
+            self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
+        }
+        Ok(())
+    }
+
+    fn gather(&mut self) {
+        let stride = self.num_limbs * OBS_DIM;
+        for (k, env) in self.envs.iter().enumerate() {
+            self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
+        }
+    }
+
+    /// Resets every environment; with `Some(seed)` they restart from [`env_seed`] streams.
+    pub fn reset(&mut self, seed: Option<u64>) {
+        for (k, env) in self.envs.iter_mut().enumerate() {
+            env.reset(seed.map(|s| env_seed(s, k)));
+        }
+        self.finished.clear();
+        self.gather();
+    }
+
+    /// Observations after the last step (first observations of new episodes where one ended).
+    pub fn observations(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// Final observations of the episodes that ended in the last step (stale elsewhere).
+    pub fn final_observations(&self) -> &[f32] {
+        &self.final_obs
+    }
+
+    /// Per-limb rewards of the last step.
+    pub fn rewards(&self) -> &[f32] {
+        &self.rewards
+    }
+
+    /// Flags of the last step, one per environment.
+    pub fn outcomes(&self) -> &[StepOutcome] {
+        &self.outcomes
+    }
+
+    /// Episodes finished since the last call (drains the queue).
+    pub fn finished_episodes(&mut self) -> Vec<FinishedEpisode> {
+        std::mem::take(&mut self.finished)
+    }
+
+    /// The environments, for reading graphs and states.
+    pub fn envs(&self) -> &[Env] {
+        &self.envs
+    }
+}
