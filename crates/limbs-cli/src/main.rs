@@ -1,1 +1,132 @@
-fn main() {}
+//! `limbs`: the command line of the limbs project.
+//!
+//! Library crates return typed errors; this binary turns them into messages.
+
+mod bench;
+mod episodes;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand, ValueEnum};
+
+/// Self-assembling limbs: simulate, record, evaluate and benchmark.
+#[derive(Parser, Debug)]
+#[command(name = "limbs", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Hand-written policies available without a trained model.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PolicyName {
+    /// Uniform random torques, link with p = 0.1 and unlink with p = 0.02 per step.
+    Random,
+    /// PD law raising every limb upright, top of a chain first (never links).
+    Scripted,
+}
+
+impl PolicyName {
+    fn as_str(self) -> &'static str {
+        match self {
+            PolicyName::Random => "random",
+            PolicyName::Scripted => "scripted",
+        }
+    }
+}
+
+/// Scenario selection shared by the subcommands.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Shipped scenario name (see `limbs scenarios`) or path to a TOML file.
+    #[arg(long, default_value = "standup")]
+    scenario: String,
+    /// Config overrides, `KEY=VALUE` with dotted keys, e.g. `--set episode.morphology=chain`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+}
+
+impl ScenarioArgs {
+    fn load(&self) -> Result<limbs_sim::EnvConfig> {
+        let cfg = limbs_sim::scenario::load(&self.scenario)?;
+        Ok(cfg.with_overrides(&self.overrides)?)
+    }
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// List the shipped scenarios.
+    Scenarios {
+        /// Print the resolved TOML of this scenario instead of the list.
+        #[arg(long)]
+        show: Option<String>,
+    },
+    /// Record one episode to JSON (gzipped if the path ends in .gz).
+    Record {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Policy that acts.
+        #[arg(long, value_enum, default_value = "random")]
+        policy: PolicyName,
+        /// Episode seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Steps to record (the episode may end earlier).
+        #[arg(long, default_value_t = 1200)]
+        steps: usize,
+        /// Output path (.json or .json.gz).
+        #[arg(long, default_value = "episode.json")]
+        out: String,
+    },
+    /// Evaluate a policy: mean ± std of the score over episodes.
+    Eval {
+        #[command(flatten)]
+        scenario: ScenarioArgs,
+        /// Policy that acts.
+        #[arg(long, value_enum, default_value = "scripted")]
+        policy: PolicyName,
+        /// Number of episodes.
+        #[arg(long, default_value_t = 10)]
+        episodes: usize,
+        /// Steps per episode (the paper's test length is 1200).
+        #[arg(long, default_value_t = 1200)]
+        steps: usize,
+        /// Seed of the first episode; episode k uses seed + k.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Also write the result as JSON here.
+        #[arg(long)]
+        out: Option<String>,
+    },
+    /// Measure simulation throughput (single thread and batch scaling).
+    Bench(bench::BenchArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Scenarios { show } => episodes::scenarios(show.as_deref()),
+        Command::Record {
+            scenario,
+            policy,
+            seed,
+            steps,
+            out,
+        } => episodes::record(&scenario, policy, seed, steps, &out),
+        Command::Eval {
+            scenario,
+            policy,
+            episodes,
+            steps,
+            seed,
+            out,
+        } => episodes::eval(&scenario, policy, episodes, steps, seed, out.as_deref()),
+        Command::Bench(args) => bench::run(&args),
+    }
+}

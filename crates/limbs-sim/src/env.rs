@@ -27,7 +27,7 @@ use crate::error::{SimError, SimResult};
 use crate::graph::AssemblyGraph;
 use crate::limb::{dist2, point_segment_distance, segment_segment_distance, LimbState};
 use crate::obs::{self, Touch, OBS_DIM};
-use crate::physics::{self, Dock, LimbContactFilter};
+use crate::physics::{self, Dock};
 use crate::terrain::{Terrain, PIT_MARGIN};
 use crate::wind::{advance_gust, Gust};
 
@@ -94,7 +94,8 @@ pub struct Env {
     bodies: Vec<RigidBodyHandle>,
     docks: Vec<Option<Dock>>,
     graph: AssemblyGraph,
-    filter: LimbContactFilter,
+    /// Contact-disabling joints between siblings: (limb a, limb b, joint).
+    sibling_guards: Vec<(u32, u32, ImpulseJointHandle)>,
     gusts: Vec<Gust>,
     applied_gusts: Vec<Option<Gust>>,
     states: Vec<LimbState>,
@@ -123,9 +124,7 @@ impl Env {
             bodies: Vec::with_capacity(n),
             docks: vec![None; n],
             graph: AssemblyGraph::new(n),
-            filter: LimbContactFilter {
-                parent: vec![-1; n],
-            },
+            sibling_guards: Vec::new(),
             gusts: vec![Gust::default(); n],
             applied_gusts: vec![None; n],
             states: vec![LimbState::default(); n],
@@ -156,6 +155,7 @@ impl Env {
         physics::insert_ground(&mut self.world, &self.terrain, self.cfg.world.friction);
         self.graph = AssemblyGraph::new(n);
         self.docks.iter_mut().for_each(|d| *d = None);
+        self.sibling_guards.clear();
         self.gusts.iter_mut().for_each(|g| *g = Gust::default());
         self.applied_gusts.iter_mut().for_each(|g| *g = None);
         self.bodies.clear();
@@ -181,7 +181,6 @@ impl Env {
                 self.graph.link(k - 1, k);
             }
         }
-        self.sync_filter();
         self.stats = EpisodeStats::default();
         self.done = false;
         self.read_states();
@@ -222,7 +221,7 @@ impl Env {
         }
         self.freeze_assemblies_for_reward();
         self.apply_forces(actions);
-        self.world.step_with_events(&self.filter, &());
+        self.world.step();
         self.cap_angular_speed();
         self.read_states();
         self.stats.length += 1;
@@ -255,14 +254,20 @@ impl Env {
     }
 
     fn apply_morphology(&mut self, actions: &[LimbAction]) {
-        let mut changed = false;
         for (i, a) in actions.iter().enumerate() {
             if a.unlink && self.graph.parent(i).is_some() {
                 if let Some(dock) = self.docks[i].take() {
                     self.world.remove_impulse_joint(dock.joint);
                 }
+                let world = &mut self.world;
+                self.sibling_guards.retain(|&(a, b, h)| {
+                    let keep = a as usize != i && b as usize != i;
+                    if !keep {
+                        world.remove_impulse_joint(h);
+                    }
+                    keep
+                });
                 self.graph.unlink(i);
-                changed = true;
             }
         }
         let range = self.cfg.limb.magnet_range * self.cfg.limb.length;
@@ -284,11 +289,15 @@ impl Env {
                 self.dock_steps,
             );
             self.docks[j] = Some(dock);
+            for &sibling in self.graph.children(i) {
+                let h = physics::insert_sibling_guard(
+                    &mut self.world,
+                    self.bodies[j],
+                    self.bodies[sibling as usize],
+                );
+                self.sibling_guards.push((j as u32, sibling, h));
+            }
             self.graph.link(i, j);
-            changed = true;
-        }
-        if changed {
-            self.sync_filter();
         }
     }
 
@@ -308,11 +317,6 @@ impl Env {
             }
         }
         best
-    }
-
-    fn sync_filter(&mut self) {
-        self.filter.parent.clear();
-        self.filter.parent.extend_from_slice(self.graph.parents());
     }
 
     fn freeze_assemblies_for_reward(&mut self) {
@@ -660,6 +664,48 @@ impl Env {
                 )
             })
             .collect()
+    }
+
+    /// Moves limb `i` to `position` (m, world) with `orientation` (`[x, y, z, w]`, normalised
+    /// here) and `linear_velocity` (m/s), at rest otherwise, and refreshes sensors and
+    /// observations. For tests and hand-made set-ups; joints are not moved along.
+    pub fn place_limb(
+        &mut self,
+        i: usize,
+        position: [f32; 3],
+        orientation: [f32; 4],
+        linear_velocity: [f32; 3],
+    ) -> SimResult<()> {
+        if i >= self.bodies.len() {
+            return Err(SimError::invalid(
+                "limb index",
+                i,
+                &format!("an index in 0..{}", self.bodies.len()),
+            ));
+        }
+        let all_finite = position
+            .iter()
+            .chain(&orientation)
+            .chain(&linear_velocity)
+            .all(|v| v.is_finite());
+        let [x, y, z, w] = orientation;
+        let norm = (x * x + y * y + z * z + w * w).sqrt();
+        if !all_finite || norm < 1e-6 {
+            return Err(SimError::invalid(
+                "place_limb pose",
+                format!("{position:?} {orientation:?} {linear_velocity:?}"),
+                "finite numbers and a non-zero quaternion",
+            ));
+        }
+        let q = Rotation::from_xyzw(x / norm, y / norm, z / norm, w / norm);
+        let body = &mut self.world.bodies[self.bodies[i]];
+        body.set_position(rapier3d::math::Pose::from_parts(to_vec(position), q), true);
+        body.set_linvel(to_vec(linear_velocity), true);
+        body.set_angvel(Vector::ZERO, true);
+        self.read_states();
+        self.update_touches();
+        self.write_observations();
+        Ok(())
     }
 
     // ----- read access -----

@@ -1,5 +1,6 @@
 //! The Rapier side of the arena: building the world (ground boxes, limb capsules), docking
-//! joints, and the contact filter that keeps linked limbs from fighting their joints.
+//! joints, and the contact-free pairing of siblings that keeps linked limbs from fighting
+//! their joints.
 //!
 //! Design facts this module relies on (measured on Rapier 0.36, see `docs/physics.md`):
 //! impulse ball joints with contacts disabled are stable where multibody joints blew up;
@@ -16,29 +17,20 @@ use crate::terrain::Terrain;
 /// `user_data` of ground colliders; limb colliders carry their limb index.
 pub const GROUND_USER_DATA: u128 = u128::MAX;
 
-/// Disables contacts between a limb and its parent, and between siblings (whose child ends
-/// share their parent's end). Everything else collides.
-#[derive(Debug, Default)]
-pub struct LimbContactFilter {
-    /// Parent index per limb, −1 for none; kept equal to the assembly graph's.
-    pub parent: Vec<i32>,
-}
-
-impl PhysicsHooks for LimbContactFilter {
-    fn filter_contact_pair(&self, ctx: &PairFilterContext) -> Option<SolverFlags> {
-        let a = ctx.colliders[ctx.collider1].user_data;
-        let b = ctx.colliders[ctx.collider2].user_data;
-        if a == GROUND_USER_DATA || b == GROUND_USER_DATA {
-            return Some(SolverFlags::COMPUTE_RIGID_IMPULSES);
-        }
-        let (i, j) = (a as usize, b as usize);
-        let (pi, pj) = (self.parent[i], self.parent[j]);
-        if pi == j as i32 || pj == i as i32 || (pi >= 0 && pi == pj) {
-            None
-        } else {
-            Some(SolverFlags::COMPUTE_RIGID_IMPULSES)
-        }
-    }
+/// Inserts a joint that constrains nothing and only disables contacts between two
+/// siblings (limbs docked on the same parent end, whose child ends overlap there).
+///
+/// A contact-filter hook would do the same, but in Rapier 0.36 any pair with an active
+/// hook skips contact recycling and is recomputed every step, and on that path a capsule
+/// lying still on a box creeps into a roll (measured: 0.09 m/s after 6 s). Jointed pairs
+/// keep the fast, exact path.
+pub fn insert_sibling_guard(
+    world: &mut PhysicsWorld,
+    a: RigidBodyHandle,
+    b: RigidBodyHandle,
+) -> ImpulseJointHandle {
+    let joint = GenericJointBuilder::new(JointAxesMask::empty()).contacts_enabled(false);
+    world.insert_impulse_joint(a, b, joint)
 }
 
 /// A dock being eased in (or finished): the joint and the path of its parent-side anchor.
@@ -132,8 +124,7 @@ pub fn insert_limb(
         .density(0.0)
         .friction(cfg.world.friction)
         .restitution(0.0)
-        .user_data(index as u128)
-        .active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS);
+        .user_data(index as u128);
     world.insert(body, collider).0
 }
 

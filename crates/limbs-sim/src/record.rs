@@ -1,1 +1,229 @@
+//! The episode recording: one JSON document (optionally gzipped) holding the terrain, the
+//! limb dimensions and, per step and limb, pose, end positions, parent, touch, action and
+//! reward. It is the input of the viewers and of analysis, and reads from Python with
+//! `json` (and `gzip`) alone. The format is documented in `docs/recording-format.md`;
+//! [`FORMAT_VERSION`] changes whenever a field changes meaning or disappears.
 
+use std::io::{Read, Write};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{EnvConfig, Task};
+use crate::env::{Env, EpisodeStats, LimbAction};
+use crate::error::{SimError, SimResult};
+use crate::obs::Touch;
+use crate::terrain::Terrain;
+
+/// Value of the `format` field.
+pub const FORMAT_NAME: &str = "limbs-episode";
+/// Version of the format described in `docs/recording-format.md`.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// One limb in one frame. Positions in metres, world frame (Z up).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LimbFrame {
+    /// Centre of mass.
+    pub position: [f32; 3],
+    /// Quaternion `[x, y, z, w]`, limb frame to world; the limb axis is local +Z.
+    pub orientation: [f32; 4],
+    /// Tip of the parent (motor) end.
+    pub parent_end: [f32; 3],
+    /// Tip of the child (free) end.
+    pub child_end: [f32; 3],
+    /// Index of the limb whose parent end holds this limb's child end, or null.
+    pub parent: Option<usize>,
+    /// Whether that dock is still being eased in.
+    pub docking: bool,
+    /// Touch at the (parent end, child end).
+    pub touch: [Touch; 2],
+    /// The action taken in the step that led to this frame (zeros in frame 0).
+    pub action: LimbAction,
+    /// The reward of that step (0 in frame 0).
+    pub reward: f32,
+    /// Gust force (N, world) acting in that step, or null.
+    pub gust: Option<[f32; 3]>,
+}
+
+/// The state after one step (frame 0: after the reset).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// Steps taken so far.
+    pub step: usize,
+    /// One entry per limb, in limb order.
+    pub limbs: Vec<LimbFrame>,
+}
+
+/// Limb dimensions, repeated at the top level for viewers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LimbDims {
+    /// Tip-to-tip length (m).
+    pub length: f32,
+    /// Radius (m).
+    pub radius: f32,
+}
+
+/// Totals of the recorded episode.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Episode totals as the environment counted them.
+    pub stats: EpisodeStats,
+    /// Score in limb lengths (see [`EpisodeStats::normalized_score`]).
+    pub normalized_score: f64,
+}
+
+/// A whole recorded episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recording {
+    /// Always [`FORMAT_NAME`].
+    pub format: String,
+    /// [`FORMAT_VERSION`] at writing.
+    pub version: u32,
+    /// Scenario name (or file).
+    pub scenario: String,
+    /// Name of the policy that acted.
+    pub policy: String,
+    /// Episode seed.
+    pub seed: u64,
+    /// Control step (s).
+    pub dt: f32,
+    /// The task.
+    pub task: Task,
+    /// Limb dimensions.
+    pub limb: LimbDims,
+    /// Whether the arena was under water.
+    pub water: bool,
+    /// Whether gusts blew.
+    pub wind: bool,
+    /// The resolved config of the environment.
+    pub config: EnvConfig,
+    /// The ground of the episode.
+    pub terrain: Terrain,
+    /// Frame 0 is the state after the reset; frame k the state after step k.
+    pub frames: Vec<Frame>,
+    /// Totals at the end.
+    pub summary: Summary,
+}
+
+/// Builds a [`Recording`] frame by frame from a running environment.
+pub struct Recorder {
+    rec: Recording,
+}
+
+impl Recorder {
+    /// Starts a recording of `env`'s current episode (call right after the reset).
+    pub fn new(env: &Env, scenario: &str, policy: &str, seed: u64) -> Self {
+        let cfg = env.config();
+        let mut r = Self {
+            rec: Recording {
+                format: FORMAT_NAME.into(),
+                version: FORMAT_VERSION,
+                scenario: scenario.into(),
+                policy: policy.into(),
+                seed,
+                dt: cfg.world.dt,
+                task: cfg.task,
+                limb: LimbDims {
+                    length: cfg.limb.length,
+                    radius: cfg.limb.radius,
+                },
+                water: cfg.water.enabled,
+                wind: cfg.wind.enabled,
+                config: cfg.clone(),
+                terrain: env.terrain().clone(),
+                frames: Vec::new(),
+                summary: Summary {
+                    stats: EpisodeStats::default(),
+                    normalized_score: 0.0,
+                },
+            },
+        };
+        let zero = vec![LimbAction::default(); env.num_limbs()];
+        r.push(env, &zero);
+        r
+    }
+
+    /// Appends the frame after a step taken with `actions`.
+    pub fn push(&mut self, env: &Env, actions: &[LimbAction]) {
+        let g = env.graph();
+        let limbs = env
+            .limb_states()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| LimbFrame {
+                position: s.position,
+                orientation: s.orientation,
+                parent_end: s.parent_end,
+                child_end: s.child_end,
+                parent: g.parent(i),
+                docking: env.is_docking(i),
+                touch: env.touches()[i],
+                action: actions[i],
+                reward: env.rewards()[i],
+                gust: env.gusts()[i].map(|g| g.force),
+            })
+            .collect();
+        self.rec.frames.push(Frame {
+            step: env.episode_stats().length,
+            limbs,
+        });
+    }
+
+    /// Closes the recording with the environment's episode totals.
+    pub fn finish(mut self, env: &Env) -> Recording {
+        let stats = *env.episode_stats();
+        let cfg = env.config();
+        self.rec.summary = Summary {
+            stats,
+            normalized_score: stats.normalized_score(cfg.task, cfg.limb.length),
+        };
+        self.rec
+    }
+}
+
+fn io_err(path: &str, e: impl std::fmt::Display) -> SimError {
+    SimError::Io {
+        path: path.into(),
+        message: e.to_string(),
+    }
+}
+
+impl Recording {
+    /// Writes JSON to `path`, gzipped when the path ends in `.gz`.
+    pub fn save(&self, path: &str) -> SimResult<()> {
+        let json = serde_json::to_vec(self).map_err(|e| SimError::Recording(e.to_string()))?;
+        let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
+        let mut w = std::io::BufWriter::new(file);
+        if path.ends_with(".gz") {
+            let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::default());
+            gz.write_all(&json).map_err(|e| io_err(path, e))?;
+            gz.finish().map_err(|e| io_err(path, e))?;
+        } else {
+            w.write_all(&json).map_err(|e| io_err(path, e))?;
+            w.flush().map_err(|e| io_err(path, e))?;
+        }
+        Ok(())
+    }
+
+    /// Reads a recording written by [`Recording::save`] (gzip detected by its magic bytes).
+    pub fn load(path: &str) -> SimResult<Self> {
+        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+        let json = if bytes.starts_with(&[0x1f, 0x8b]) {
+            let mut out = Vec::new();
+            flate2::read::GzDecoder::new(&bytes[..])
+                .read_to_end(&mut out)
+                .map_err(|e| io_err(path, e))?;
+            out
+        } else {
+            bytes
+        };
+        let rec: Recording =
+            serde_json::from_slice(&json).map_err(|e| SimError::Recording(e.to_string()))?;
+        if rec.format != FORMAT_NAME || rec.version > FORMAT_VERSION {
+            return Err(SimError::Recording(format!(
+                "`{path}` is {} v{}; this build reads {FORMAT_NAME} up to v{FORMAT_VERSION}",
+                rec.format, rec.version
+            )));
+        }
+        Ok(rec)
+    }
+}
