@@ -11,6 +11,18 @@
 //! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom.
 //! * [`record`] — the JSON episode format read by the viewers and by analysis.
 //! * [`controllers`] — a random policy and a scripted PD controller (the task's ceiling).
+//!
+//! ```
+//! use limbs_sim::{scenario, Env, LimbAction, OBS_DIM};
+//! let mut env = Env::new(scenario::load("standup")?, 0)?;
+//! let actions = vec![LimbAction { torque: [0.0, 0.3, 0.0], link: true, unlink: false }; env.num_limbs()];
+//! let out = env.step(&actions)?; // StepOutcome { terminated, truncated, unstable }
+//! assert!(!out.terminated && !out.truncated);
+//! assert_eq!(env.observations().len(), env.num_limbs() * OBS_DIM);
+//! let parents = env.graph().parents(); // the assembly graph, for message passing
+//! assert_eq!(parents.len(), 6);
+//! # Ok::<(), limbs_sim::SimError>(())
+//! ```
 
 pub mod config;
 pub mod controllers;

@@ -1,0 +1,139 @@
+//! End-to-end tests of the `limbs` binary.
+
+use std::process::Command;
+
+fn limbs(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_limbs"))
+        .args(args)
+        .output()
+        .expect("run limbs")
+}
+
+#[test]
+fn scenarios_lists_every_table_row() {
+    let out = limbs(&["scenarios"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for name in [
+        "standup",
+        "standup-more",
+        "standup-fewer",
+        "standup-water-more",
+        "standup-winds",
+        "standup-strong-winds",
+        "standup-wind",
+        "standup-wind-more",
+        "standup-wind-strong",
+        "standup-wind-water-more-strong",
+        "locomotion",
+        "locomotion-more",
+        "locomotion-fewer",
+        "locomotion-water-more",
+        "locomotion-hurdles",
+        "locomotion-gaps",
+        "locomotion-bimodal",
+        "locomotion-stairs",
+        "locomotion-valley",
+    ] {
+        assert!(
+            text.lines().any(|l| l.starts_with(&format!("{name} "))),
+            "{name} missing"
+        );
+    }
+}
+
+#[test]
+fn recording_reads_from_python_with_the_standard_library() {
+    let dir = std::env::temp_dir().join(format!("limbs-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("ep.json.gz");
+    let p = path.to_str().unwrap();
+    let out = limbs(&[
+        "record",
+        "--scenario",
+        "standup",
+        "--policy",
+        "random",
+        "--seed",
+        "3",
+        "--steps",
+        "50",
+        "--out",
+        p,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let script = r#"
+import gzip, json, sys
+d = json.load(gzip.open(sys.argv[1]))
+assert d["format"] == "limbs-episode" and d["version"] == 1
+assert len(d["frames"]) == 51 and len(d["frames"][0]["limbs"]) == 6
+t = d["terrain"]
+assert len(t["heights"]) == t["tiles_x"] * t["tiles_y"]
+l = d["frames"][-1]["limbs"][0]
+assert len(l["position"]) == 3 and len(l["orientation"]) == 4 and l["touch"][0] in ("floor", "limb", "nothing")
+score = sum(sum(x["reward"] for x in f["limbs"]) / 6 for f in d["frames"][1:])
+assert abs(score - d["summary"]["stats"]["score"]) < 1e-3 * max(1, abs(score)), (score, d["summary"])
+print("ok", len(d["frames"]))
+"#;
+    let py = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(p)
+        .output()
+        .expect("python3");
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    assert!(String::from_utf8_lossy(&py.stdout).starts_with("ok 51"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn scripted_chain_evaluation_reports_its_score() {
+    let out = limbs(&[
+        "eval",
+        "--policy",
+        "scripted",
+        "--scenario",
+        "standup",
+        "--set",
+        "episode.morphology=chain",
+        "--episodes",
+        "1",
+        "--steps",
+        "600",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let norm: f64 = text
+        .split("normalised ")
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .expect("normalised score in output");
+    assert!(norm > 4.5, "{text}");
+}
+
+#[test]
+fn bad_input_is_a_message_not_a_panic() {
+    let out = limbs(&["eval", "--scenario", "moonwalk"]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.starts_with("error: unknown scenario `moonwalk`"),
+        "{err}"
+    );
+    let out = limbs(&["eval", "--set", "episode.num_limbs=0"]);
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("episode.num_limbs") && err.contains("1..=256"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+}
