@@ -1,0 +1,50 @@
+//! # limbs-policy
+//!
+//! Policies for self-assembling limbs (Pathak et al., 2019):
+//!
+//! * [`Policy`] — one module type for every variant ([`PolicyKind`]): the Dynamic Graph
+//!   Network with bottom-up messages (`dgn`, the paper's method), without messages
+//!   (`dgn-nomsg`), top-down (`dgn-topdown`) and both ways (`dgn-both`), and the
+//!   `monolithic` baseline. Run on the fixed `chain` morphology they give the paper's
+//!   `dgn-static` and `monolithic-fixed` baselines.
+//! * [`plan`] — the assembly forests of a batch cut into depth levels, so that messages
+//!   are passed level by level, batched across every tree of every environment.
+//! * [`dist`] — the action distribution (Gaussian torques, Bernoulli link/unlink).
+//! * [`checkpoint`] — named tensors for safetensors files.
+//!
+//! Tensors come from `burn` 0.22 on its pure-Rust CPU backend `flex`.
+
+pub mod checkpoint;
+pub mod dist;
+pub mod model;
+pub mod plan;
+
+pub use model::{Policy, PolicyConfig, PolicyKind, OUT_DIM};
+pub use plan::{DevicePlan, LevelPlan};
+
+use thiserror::Error;
+
+/// Errors of the policy crate.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PolicyError {
+    /// A configuration value is outside its valid range.
+    #[error("invalid config: `{field}` = {value}; expected {expected}")]
+    InvalidConfig {
+        /// Dotted field name.
+        field: String,
+        /// Given value.
+        value: String,
+        /// Valid range.
+        expected: String,
+    },
+    /// A checkpoint does not match the policy it is loaded into.
+    #[error("checkpoint mismatch: {0}")]
+    Checkpoint(String),
+}
+
+/// The CPU device every policy runs on.
+pub fn cpu() -> Device {
+    Device::flex()
+}
+
+use burn::prelude::Device;

@@ -1,0 +1,126 @@
+//! Message-passing plans: the assembly forests of a batch, cut into depth levels.
+//!
+//! A batch is a list of *rows* (one per limb per environment step). Each row has a parent
+//! row or none. A [`LevelPlan`] groups rows by depth (roots at depth 0) so that a network
+//! can be evaluated one level at a time, batched across every tree of the batch: leaves to
+//! root for bottom-up messages, root to leaves for top-down ones.
+
+use burn::prelude::*;
+
+/// The level structure of one batch, on the CPU and as index tensors on a device.
+#[derive(Debug, Clone)]
+pub struct LevelPlan {
+    /// Rows per level, in ascending row order within a level: `levels[d]` are the rows at depth d.
+    pub levels: Vec<Vec<u32>>,
+    /// For each level d ≥ 1 and each of its rows, the position of its parent inside `levels[d-1]`.
+    pub parent_pos: Vec<Vec<u32>>,
+    /// Number of rows.
+    pub num_rows: usize,
+}
+
+/// Index tensors of a [`LevelPlan`] on one device.
+#[derive(Debug, Clone)]
+pub struct DevicePlan {
+    /// `levels[d]` as an Int tensor.
+    pub levels: Vec<Tensor<1, Int>>,
+    /// `parent_pos[d]` as an Int tensor (empty tensor at d = 0).
+    pub parent_pos: Vec<Tensor<1, Int>>,
+    /// For each row, its position in the concatenation of all levels (to restore row order).
+    pub inverse: Tensor<1, Int>,
+    /// Length of every level.
+    pub sizes: Vec<usize>,
+    /// Number of rows.
+    pub num_rows: usize,
+}
+
+impl LevelPlan {
+    /// Builds the plan from `parent[r]` = parent row of row r, or −1. The parent pointers
+    /// must form a forest (no cycles), which the arena guarantees.
+    pub fn from_parents(parent: &[i32]) -> Self {
+        let n = parent.len();
+        let mut depth = vec![u32::MAX; n];
+        let mut max_depth = 0;
+        for r in 0..n {
+            // Walk up until a row of known depth (or a root), then assign on the way back.
+            let mut path = Vec::new();
+            let mut k = r;
+            while depth[k] == u32::MAX && parent[k] >= 0 {
+                path.push(k);
+                k = parent[k] as usize;
+                assert!(path.len() <= n, "cycle in parent pointers at row {r}");
+            }
+            let mut d = if depth[k] == u32::MAX {
+                depth[k] = 0;
+                0
+            } else {
+                depth[k]
+            };
+            for &p in path.iter().rev() {
+                d += 1;
+                depth[p] = d;
+            }
+            max_depth = max_depth.max(depth[r]);
+        }
+        let mut levels = vec![Vec::new(); if n == 0 { 0 } else { max_depth as usize + 1 }];
+        let mut pos_in_level = vec![0u32; n];
+        for r in 0..n {
+            let l = &mut levels[depth[r] as usize];
+            pos_in_level[r] = l.len() as u32;
+            l.push(r as u32);
+        }
+        let parent_pos = levels
+            .iter()
+            .enumerate()
+            .map(|(d, rows)| {
+                if d == 0 {
+                    Vec::new()
+                } else {
+                    rows.iter()
+                        .map(|&r| pos_in_level[parent[r as usize] as usize])
+                        .collect()
+                }
+            })
+            .collect();
+        Self {
+            levels,
+            parent_pos,
+            num_rows: n,
+        }
+    }
+
+    /// Uploads the index tensors to `device`.
+    pub fn to_device(&self, device: &Device) -> DevicePlan {
+        let int = |v: &[u32]| {
+            let data: Vec<i64> = v.iter().map(|&x| x as i64).collect();
+            Tensor::<1, Int>::from_data(TensorData::new(data, [v.len()]), device)
+        };
+        let mut inverse = vec![0u32; self.num_rows];
+        let mut k = 0u32;
+        for rows in &self.levels {
+            for &r in rows {
+                inverse[r as usize] = k;
+                k += 1;
+            }
+        }
+        DevicePlan {
+            levels: self.levels.iter().map(|l| int(l)).collect(),
+            parent_pos: self.parent_pos.iter().map(|p| int(p)).collect(),
+            inverse: int(&inverse),
+            sizes: self.levels.iter().map(|l| l.len()).collect(),
+            num_rows: self.num_rows,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn levels_of_a_small_forest() {
+        // Rows 0..6: 0 <- 1 <- 2, 0 <- 3, 4 alone, 5 <- (child of 4).
+        let plan = LevelPlan::from_parents(&[-1, 0, 1, 0, -1, 4]);
+        assert_eq!(plan.levels, vec![vec![0, 4], vec![1, 3, 5], vec![2]]);
+        assert_eq!(plan.parent_pos, vec![vec![], vec![0, 0, 1], vec![0]]);
+    }
+}
