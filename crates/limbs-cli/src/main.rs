@@ -4,6 +4,10 @@
 
 mod bench;
 mod episodes;
+mod training;
+
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
@@ -77,13 +81,21 @@ enum Command {
         #[arg(long, default_value = "episode.json")]
         out: String,
     },
-    /// Evaluate a policy: mean ± std of the score over episodes.
+    /// Train a policy with PPO (no arguments: a short stand-up demo).
+    Train(training::TrainArgs),
+    /// Evaluate a trained model or a hand-written policy: mean ± std of the score.
     Eval {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// Policy that acts.
+        /// A run folder or checkpoint file of a trained model (instead of --policy).
+        #[arg(long)]
+        model: Option<String>,
+        /// Hand-written policy that acts when no --model is given.
         #[arg(long, value_enum, default_value = "scripted")]
         policy: PolicyName,
+        /// With --model: act with mean torques and thresholded link decisions.
+        #[arg(long)]
+        deterministic: bool,
         /// Number of episodes.
         #[arg(long, default_value_t = 10)]
         episodes: usize,
@@ -119,13 +131,26 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             out,
         } => episodes::record(&scenario, policy, seed, steps, &out),
+        Command::Train(args) => training::train(&args),
         Command::Eval {
             scenario,
+            model: Some(model),
+            deterministic,
+            episodes,
+            steps,
+            seed,
+            out,
+            ..
+        } => training::eval_model(&model, &scenario, deterministic, episodes, steps, seed, out.as_deref()),
+        Command::Eval {
+            scenario,
+            model: None,
             policy,
             episodes,
             steps,
             seed,
             out,
+            ..
         } => episodes::eval(&scenario, policy, episodes, steps, seed, out.as_deref()),
         Command::Bench(args) => bench::run(&args),
     }

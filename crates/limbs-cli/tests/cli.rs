@@ -107,7 +107,7 @@ fn scripted_chain_evaluation_reports_its_score() {
         "--episodes",
         "1",
         "--steps",
-        "600",
+        "1200",
     ]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
@@ -117,7 +117,7 @@ fn scripted_chain_evaluation_reports_its_score() {
         .and_then(|s| s.split_whitespace().next())
         .and_then(|s| s.parse().ok())
         .expect("normalised score in output");
-    assert!(norm > 4.5, "{text}");
+    assert!(norm > 4.0, "{text}");
 }
 
 #[test]

@@ -75,6 +75,13 @@ pub struct LimbConfig {
     pub axial_torque_scale: f32,
     /// Lower bound on the moment of inertia about the limb axis in kg·m². Default 0.02.
     pub min_axial_inertia: f32,
+    /// No-load speed of the motor in rad/s: a torque that speeds the limb up about an axis
+    /// of its frame fades linearly to zero as the limb's angular speed about that axis
+    /// approaches this (a DC motor's torque–speed line; braking torque is not reduced).
+    /// Default 5. This bounds the power an assembly can pour into spinning itself, which the
+    /// self-torque model otherwise leaves unlimited (trained policies flung whole assemblies
+    /// over the arena walls without it).
+    pub motor_speed: f32,
     /// Angular speed cap in rad/s, enforced after every control step. Default 30.
     pub max_angular_speed: f32,
     /// Magnet range in limb lengths, measured from the parent end to a free child end. Default 1.33.
@@ -100,6 +107,7 @@ impl Default for LimbConfig {
             max_torque: 40.0,
             axial_torque_scale: 0.05,
             min_axial_inertia: 0.02,
+            motor_speed: 5.0,
             max_angular_speed: 30.0,
             magnet_range: 1.33,
             dock_time: 0.5,
@@ -328,6 +336,7 @@ impl EnvConfig {
             "a number in [0, 1]",
         )?;
         non_negative("limb.min_axial_inertia", l.min_axial_inertia)?;
+        positive("limb.motor_speed", l.motor_speed)?;
         positive("limb.max_angular_speed", l.max_angular_speed)?;
         positive("limb.magnet_range", l.magnet_range)?;
         non_negative("limb.dock_time", l.dock_time)?;

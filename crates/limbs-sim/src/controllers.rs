@@ -63,7 +63,7 @@ impl Controller for RandomController {
 /// already stands on it.
 #[derive(Debug, Clone)]
 pub struct UprightController {
-    /// Proportional gain (N·m per rad). Default 60.
+    /// Proportional gain (N·m per rad). Default 120.
     pub kp: f32,
     /// Derivative gain (N·m·s per rad). Default 8.
     pub kd: f32,
@@ -77,7 +77,7 @@ pub struct UprightController {
 impl Default for UprightController {
     fn default() -> Self {
         Self {
-            kp: 60.0,
+            kp: 120.0,
             kd: 8.0,
             stage_tolerance: 0.35,
             lean: 0.1,

@@ -381,13 +381,23 @@ impl Env {
         }
         for (i, a) in actions.iter().enumerate() {
             let t = a.torque;
-            let local = Vector::new(
-                t[0].clamp(-1.0, 1.0) * l.max_torque,
-                t[1].clamp(-1.0, 1.0) * l.max_torque,
-                t[2].clamp(-1.0, 1.0) * axial_max,
-            );
             let body = &mut self.world.bodies[self.bodies[i]];
-            let world_torque = *body.rotation() * local;
+            let rot = *body.rotation();
+            // Angular velocity in the limb frame, for the motor's torque–speed line.
+            let w = rot.inverse() * body.angvel();
+            let fade = |tau: f32, w: f32| {
+                if tau * w > 0.0 {
+                    tau * (1.0 - w.abs() / l.motor_speed).max(0.0)
+                } else {
+                    tau
+                }
+            };
+            let local = Vector::new(
+                fade(t[0].clamp(-1.0, 1.0) * l.max_torque, w.x),
+                fade(t[1].clamp(-1.0, 1.0) * l.max_torque, w.y),
+                fade(t[2].clamp(-1.0, 1.0) * axial_max, w.z),
+            );
+            let world_torque = rot * local;
             match l.actuation {
                 Actuation::SelfTorque => body.add_torque(world_torque, false),
                 Actuation::Joint => {

@@ -42,6 +42,9 @@ pub struct TerrainConfig {
     pub feature_start: Option<f32>,
     /// Centre of the spawn square along X (m); the square is centred on y = 0. Default 0.
     pub spawn_x: f32,
+    /// Height (m, above the highest tile) of walls along the four edges of the grid; 0 for
+    /// none. Default 0. The stand-up arenas use 5 m so that limbs cannot wander off into the pit.
+    pub edge_wall_height: f32,
     /// The generator and its parameters.
     pub generator: Generator,
 }
@@ -56,6 +59,7 @@ impl Default for TerrainConfig {
             pit_depth: 3.0,
             feature_start: None,
             spawn_x: 0.0,
+            edge_wall_height: 0.0,
             generator: Generator::Flat,
         }
     }
@@ -261,6 +265,13 @@ impl TerrainConfig {
                 "a depth in [0.5, 100] m",
             ));
         }
+        if !(self.edge_wall_height.is_finite() && (0.0..=100.0).contains(&self.edge_wall_height)) {
+            return Err(SimError::invalid(
+                "terrain.edge_wall_height",
+                self.edge_wall_height,
+                "a height in [0, 100] m (0: no walls)",
+            ));
+        }
         if let Some(f) = self.feature_start {
             if !f.is_finite() {
                 return Err(SimError::invalid(
@@ -356,6 +367,9 @@ pub struct Terrain {
     pub heights: Vec<Option<f32>>,
     /// Z (m) of the top of the pit floor.
     pub pit_floor: f32,
+    /// Height (m) above the highest tile of the walls along the grid's edges; 0 for none.
+    #[serde(default)]
+    pub edge_wall_height: f32,
 }
 
 /// A solid box of the ground in world coordinates (m).
@@ -439,6 +453,7 @@ impl Terrain {
             tiles_y: ny,
             heights,
             pit_floor: -cfg.pit_depth,
+            edge_wall_height: cfg.edge_wall_height,
         }
     }
 
@@ -507,7 +522,8 @@ impl Terrain {
 
     /// The solid boxes of the ground: equal-height tiles merged greedily into rectangles
     /// (first along X, then along Y) of at most [`MAX_BOX_SIDE`] metres a side, every box
-    /// reaching down to the pit floor, then the four pit walls, then the pit floor (last). Merging cuts the collider
+    /// reaching down to the pit floor, then the edge walls (if any), the four pit walls and the
+    /// pit floor (last). Merging cuts the collider
     /// count; the cap exists because Rapier 0.36's capsule–cuboid contacts lose precision
     /// on large boxes (measured: a capsule lying at rest on a 40 m box starts rolling and
     /// reaches 0.09 m/s within 6 s; on 1–4 m boxes it stays within 0.3 mm).
@@ -554,6 +570,17 @@ impl Terrain {
                     ],
                 });
             }
+        }
+        if self.edge_wall_height > 0.0 {
+            let (x0, x1, y0, y1) = (self.x_min, self.x_max(), self.y_min, -self.y_min);
+            let (z0, z1) = (self.pit_floor, self.max_height() + self.edge_wall_height);
+            let t = 0.5; // wall thickness (m), outside the grid
+            out.extend([
+                GroundBox { min: [x0 - t, y0 - t, z0], max: [x0, y1 + t, z1] },
+                GroundBox { min: [x1, y0 - t, z0], max: [x1 + t, y1 + t, z1] },
+                GroundBox { min: [x0, y0 - t, z0], max: [x1, y0, z1] },
+                GroundBox { min: [x0, y1, z0], max: [x1, y1 + t, z1] },
+            ]);
         }
         let (x0, x1) = (self.x_min - PIT_MARGIN, self.x_max() + PIT_MARGIN);
         let (y0, y1) = (self.y_min - PIT_MARGIN, -self.y_min + PIT_MARGIN);

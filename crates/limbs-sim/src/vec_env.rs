@@ -38,6 +38,7 @@ pub struct VecEnv {
     outcomes: Vec<StepOutcome>,
     obs: Vec<f32>,
     final_obs: Vec<f32>,
+    final_parents: Vec<i32>,
     rewards: Vec<f32>,
     finished: Vec<FinishedEpisode>,
     num_limbs: usize,
@@ -69,6 +70,7 @@ impl VecEnv {
             outcomes: vec![StepOutcome::default(); num_envs],
             obs: vec![0.0; num_envs * n * OBS_DIM],
             final_obs: vec![0.0; num_envs * n * OBS_DIM],
+            final_parents: vec![-1; num_envs * n],
             rewards: vec![0.0; num_envs * n],
             finished: Vec::new(),
             num_limbs: n,
@@ -138,6 +140,7 @@ impl VecEnv {
             self.rewards[k * n..(k + 1) * n].copy_from_slice(env.rewards());
             if o.terminated || o.truncated {
                 self.final_obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
+                self.final_parents[k * n..(k + 1) * n].copy_from_slice(env.graph().parents());
                 self.finished.push(FinishedEpisode {
                     env: k,
                     stats: *env.episode_stats(),
@@ -173,6 +176,12 @@ impl VecEnv {
     /// Final observations of the episodes that ended in the last step (stale elsewhere).
     pub fn final_observations(&self) -> &[f32] {
         &self.final_obs
+    }
+
+    /// Assembly graphs (parent per limb, −1 for none) at the end of the episodes that ended in
+    /// the last step, `num_envs × num_limbs` (stale elsewhere).
+    pub fn final_parents(&self) -> &[i32] {
+        &self.final_parents
     }
 
     /// Per-limb rewards of the last step.

@@ -1,0 +1,142 @@
+//! `limbs train` and `limbs eval --model`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use limbs_train::evaluate::{evaluate, mean_std};
+use limbs_train::trainer::{self, RunOptions};
+use limbs_train::TrainConfig;
+
+use crate::ScenarioArgs;
+
+/// Options of `limbs train`.
+#[derive(clap::Args, Debug)]
+pub struct TrainArgs {
+    /// Training config (TOML). Without one: the short stand-up demo `configs/demo.toml`.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Config overrides, `KEY=VALUE` with dotted keys (`ppo.lr=1e-4`, `total_steps=1e6`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
+    /// Master seed (overrides the config's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run name (overrides the config's; the run folder is <runs-dir>/<name>).
+    #[arg(long)]
+    name: Option<String>,
+    /// Parent folder of runs.
+    #[arg(long, default_value = "runs")]
+    runs_dir: PathBuf,
+    /// Continue a killed run from its folder's latest checkpoint.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// Hide the progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The demo config, compiled in so that `limbs train` works from any folder.
+const DEMO: &str = include_str!("../../../configs/demo.toml");
+
+/// Runs `limbs train`.
+pub fn train(args: &TrainArgs) -> Result<()> {
+    let mut cfg = if let Some(dir) = &args.resume {
+        let text = std::fs::read_to_string(dir.join("config.toml"))
+            .with_context(|| format!("reading {}/config.toml", dir.display()))?;
+        TrainConfig::from_toml_str(&text, "config.toml")?
+    } else {
+        match &args.config {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+                TrainConfig::from_toml_str(&text, &p.display().to_string())?
+            }
+            None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,
+        }
+    };
+    if args.resume.is_some() && (!args.overrides.is_empty() || args.seed.is_some() || args.name.is_some()) {
+        bail!("--resume continues a run as configured; it takes no --set, --seed or --name");
+    }
+    cfg = cfg.with_overrides(&args.overrides)?;
+    if let Some(s) = args.seed {
+        cfg.seed = s;
+    }
+    if let Some(n) = &args.name {
+        cfg.name = n.clone();
+    }
+    let opts = RunOptions {
+        runs_dir: args.runs_dir.clone(),
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        resume: args.resume.clone(),
+        progress: !args.quiet,
+    };
+    println!(
+        "training {} on {} for {} env steps ({} arenas) -> {}",
+        cfg.policy.kind.name(),
+        cfg.env.scenario,
+        cfg.total_steps,
+        cfg.env.num_envs,
+        args.resume.clone().unwrap_or(args.runs_dir.join(&cfg.name)).display()
+    );
+    let s = trainer::train(cfg, &opts)?;
+    let e = &s.final_eval;
+    println!(
+        "done: {} env steps in {:.0} s ({:.0} steps/s). Evaluation: score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}. Run folder: {}",
+        s.global_step,
+        s.elapsed_s,
+        s.global_step as f64 / s.elapsed_s.max(1e-9),
+        e.score_mean,
+        e.score_std,
+        e.normalized_mean,
+        e.normalized_std,
+        e.mean_assembly_size,
+        s.dir.display()
+    );
+    Ok(())
+}
+
+/// Runs `limbs eval --model`.
+pub fn eval_model(
+    model: &str,
+    scenario: &ScenarioArgs,
+    deterministic: bool,
+    episodes: usize,
+    steps: usize,
+    seed: u64,
+    out: Option<&str>,
+) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let loaded = trainer::load_model(Path::new(model))?;
+    let env_cfg = scenario.load()?;
+    let r = evaluate(
+        &loaded.policy,
+        &loaded.obs_rms,
+        &env_cfg,
+        episodes,
+        steps,
+        seed,
+        deterministic,
+        &limbs_policy::cpu(),
+    )?;
+    let (sm, ss) = mean_std(&r.scores);
+    let (nm, ns) = mean_std(&r.normalized);
+    let (am, _) = mean_std(&r.assembly_sizes);
+    println!(
+        "{model} ({}) on {} ({episodes} episodes x {steps} steps): score {sm:.2} ± {ss:.2}, normalised {nm:.3} ± {ns:.3}, mean assembly size {am:.2}, unstable episodes {}",
+        loaded.meta.config.policy.kind.name(),
+        scenario.scenario,
+        r.unstable
+    );
+    if let Some(path) = out {
+        let json = serde_json::json!({
+            "model": model, "scenario": scenario.scenario, "overrides": scenario.overrides,
+            "episodes": episodes, "steps": steps, "seed": seed, "deterministic": deterministic,
+            "score_mean": sm, "score_std": ss, "normalized_mean": nm, "normalized_std": ns,
+            "mean_assembly_size": am, "unstable_episodes": r.unstable, "scores": r.scores,
+            "normalized_scores": r.normalized,
+        });
+        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {path}"))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,265 @@
+//! Training configuration: the arena, the policy and PPO, all in one TOML file.
+//!
+//! Defaults are the paper's settings where it gives them (learning rate 3e-4, RMSProp,
+//! discount 0.995, GAE 0.95, entropy 0.01, 2048 env steps per update) and the PyTorch PPO it
+//! built on (ikostrikov/pytorch-a2c-ppo-acktr) elsewhere: clip 0.2, 4 epochs, 32 minibatches,
+//! value coefficient 0.5, clipped value loss, gradient clipping 0.5, RMSProp α 0.99 and
+//! ε 1e-5, linear learning-rate decay, observation normalisation and return-based reward scaling.
+
+use limbs_policy::PolicyConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::TrainError;
+
+/// How advantages are formed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdvantageMode {
+    /// Each limb has its own value, return and advantage (its reward is its assembly's):
+    /// the sum over limbs of Eq. 1 is optimised term by term. Each limb's ratio is its own.
+    PerLimb,
+    /// Algorithm 2: one advantage per environment step from the summed reward and the summed
+    /// limb values; the ratio is that of the joint action (product over limbs).
+    Joint,
+}
+
+/// PPO hyper-parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// RMSProp learning rate. Default 3e-4 (the paper).
+    pub lr: f64,
+    /// Decay the learning rate linearly to 0 over the run. Default true.
+    pub lr_decay: bool,
+    /// RMSProp smoothing constant α. Default 0.99.
+    pub rmsprop_alpha: f32,
+    /// RMSProp ε. Default 1e-5.
+    pub rmsprop_eps: f32,
+    /// Discount γ. Default 0.995 (the paper).
+    pub gamma: f64,
+    /// GAE λ. Default 0.95 (the paper).
+    pub gae_lambda: f64,
+    /// Entropy coefficient. Default 0.01 (the paper).
+    pub ent_coef: f64,
+    /// Value-loss coefficient. Default 0.5.
+    pub vf_coef: f64,
+    /// Surrogate clip ε. Default 0.2.
+    pub clip: f64,
+    /// Clip the value update around the old value by `clip` too. Default true.
+    pub clip_value: bool,
+    /// Optimisation epochs per update. Default 4.
+    pub epochs: usize,
+    /// Minibatches per epoch. Default 32.
+    pub minibatches: usize,
+    /// Gradient norm limit (per parameter tensor, burn's `GradientClipping::Norm`). Default 0.5.
+    pub max_grad_norm: f32,
+    /// Env steps (summed over environments) per update. Default 2048 (the paper).
+    pub steps_per_update: usize,
+    /// Advantage formation. Default `per_limb`.
+    pub advantages: AdvantageMode,
+    /// Normalise advantages over the whole batch. Default true.
+    pub normalize_advantages: bool,
+    /// Divide rewards by the running std of the discounted return. Default true.
+    pub scale_rewards: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            lr: 3e-4,
+            lr_decay: true,
+            rmsprop_alpha: 0.99,
+            rmsprop_eps: 1e-5,
+            gamma: 0.995,
+            gae_lambda: 0.95,
+            ent_coef: 0.01,
+            vf_coef: 0.5,
+            clip: 0.2,
+            clip_value: true,
+            epochs: 4,
+            minibatches: 32,
+            max_grad_norm: 0.5,
+            steps_per_update: 2048,
+            advantages: AdvantageMode::PerLimb,
+            normalize_advantages: true,
+            scale_rewards: true,
+        }
+    }
+}
+
+/// The arena to train in: a scenario plus overrides.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EnvSection {
+    /// Shipped scenario name or TOML path. Default `standup`.
+    pub scenario: String,
+    /// `KEY=VALUE` overrides of the scenario (e.g. `episode.morphology=chain`).
+    pub overrides: Vec<String>,
+    /// Arenas stepped together. Default 16.
+    pub num_envs: usize,
+    /// Threads stepping them (1 or 2 on this machine). Default 1.
+    pub threads: usize,
+}
+
+impl Default for EnvSection {
+    fn default() -> Self {
+        Self {
+            scenario: "standup".into(),
+            overrides: Vec::new(),
+            num_envs: 16,
+            threads: 1,
+        }
+    }
+}
+
+/// Periodic evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalSection {
+    /// Evaluate every this many updates (0: only at the end). Default 10.
+    pub every_updates: usize,
+    /// Episodes per evaluation. Default 8.
+    pub episodes: usize,
+    /// Steps per evaluation episode (the paper's test length). Default 1200.
+    pub steps: usize,
+    /// Act with the mean torque and thresholded link decisions. Default false: sample, as
+    /// during training.
+    pub deterministic: bool,
+}
+
+impl Default for EvalSection {
+    fn default() -> Self {
+        Self {
+            every_updates: 10,
+            episodes: 8,
+            steps: 1200,
+            deterministic: false,
+        }
+    }
+}
+
+/// A whole training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Run name: the run folder is `runs/<name>`. Default `standup-dgn`.
+    pub name: String,
+    /// Master seed (environments, initialisation, sampling). Default 0.
+    pub seed: u64,
+    /// Total env steps. Default 200,000.
+    pub total_steps: usize,
+    /// Write a checkpoint every this many updates (and at the end). Default 10.
+    pub checkpoint_every: usize,
+    /// The arena.
+    pub env: EnvSection,
+    /// The policy.
+    pub policy: PolicyConfig,
+    /// PPO.
+    pub ppo: PpoConfig,
+    /// Evaluation.
+    pub eval: EvalSection,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            name: "standup-dgn".into(),
+            seed: 0,
+            total_steps: 200_000,
+            checkpoint_every: 10,
+            env: EnvSection::default(),
+            policy: PolicyConfig::default(),
+            ppo: PpoConfig::default(),
+            eval: EvalSection::default(),
+        }
+    }
+}
+
+fn bad(field: &str, value: impl std::fmt::Display, expected: &str) -> TrainError {
+    TrainError::InvalidConfig {
+        field: field.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+    }
+}
+
+impl TrainConfig {
+    /// Checks every field; the error names the field and its valid range.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let p = &self.ppo;
+        if !(p.lr.is_finite() && p.lr > 0.0 && p.lr < 1.0) {
+            return Err(bad("ppo.lr", p.lr, "a number in (0, 1)"));
+        }
+        for (f, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(bad(f, v, "a number in [0, 1]"));
+            }
+        }
+        for (f, v) in [("ppo.ent_coef", p.ent_coef), ("ppo.vf_coef", p.vf_coef), ("ppo.clip", p.clip)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(f, v, "a finite number >= 0"));
+            }
+        }
+        if p.epochs == 0 {
+            return Err(bad("ppo.epochs", p.epochs, "an integer >= 1"));
+        }
+        let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
+        if self.env.num_envs == 0 || steps_per_env == 0 {
+            return Err(bad("env.num_envs", self.env.num_envs, "an integer in 1..=ppo.steps_per_update"));
+        }
+        if p.minibatches == 0 || p.minibatches > steps_per_env * self.env.num_envs {
+            return Err(bad("ppo.minibatches", p.minibatches, "an integer in 1..=ppo.steps_per_update"));
+        }
+        if !(p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0) {
+            return Err(bad("ppo.max_grad_norm", p.max_grad_norm, "a number > 0"));
+        }
+        if self.env.threads == 0 {
+            return Err(bad("env.threads", 0, "an integer >= 1"));
+        }
+        if self.total_steps < p.steps_per_update {
+            return Err(bad("total_steps", self.total_steps, "at least ppo.steps_per_update"));
+        }
+        if self.eval.episodes == 0 || self.eval.steps == 0 {
+            return Err(bad("eval.episodes", self.eval.episodes, "episodes and steps >= 1"));
+        }
+        self.policy.validate().map_err(TrainError::from)?;
+        Ok(())
+    }
+
+    /// Parses a TOML config (missing fields take their defaults) and validates it.
+    pub fn from_toml_str(text: &str, source: &str) -> Result<Self, TrainError> {
+        let cfg: TrainConfig = toml::from_str(text).map_err(|e| TrainError::Parse {
+            source_name: source.into(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Applies dotted `KEY=VALUE` overrides (`ppo.lr=1e-4`, `env.scenario=locomotion`).
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, TrainError> {
+        let mut doc = toml::Value::try_from(self).expect("serialisable");
+        for item in overrides {
+            let (key, raw) = item.split_once('=').ok_or_else(|| TrainError::Override {
+                key: item.clone(),
+                message: "expected KEY=VALUE".into(),
+            })?;
+            let value = limbs_sim::config::parse_toml_literal(raw.trim());
+            limbs_sim::config::set_dotted(&mut doc, key.trim(), value).map_err(|message| TrainError::Override {
+                key: key.trim().into(),
+                message,
+            })?;
+        }
+        let cfg: TrainConfig = doc.try_into().map_err(|e: toml::de::Error| TrainError::Override {
+            key: overrides.join(" "),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The resolved config as TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).expect("serialisable")
+    }
+}

@@ -1,0 +1,82 @@
+//! # limbs-train
+//!
+//! PPO for self-assembling limbs, readable top to bottom in [`trainer`]: collect a rollout
+//! from a batch of arenas ([`rollout`]), form advantages ([`gae`]), optimise the clipped
+//! objective ([`ppo`]), log ([`metrics`]), evaluate ([`evaluate`]), checkpoint
+//! ([`checkpoint`]) and plot ([`plot`]). Configuration lives in [`config`].
+
+pub mod checkpoint;
+pub mod config;
+pub mod evaluate;
+pub mod gae;
+pub mod metrics;
+pub mod normalize;
+pub mod plot;
+pub mod ppo;
+pub mod rollout;
+pub mod trainer;
+
+pub use config::{AdvantageMode, PpoConfig, TrainConfig};
+
+use thiserror::Error;
+
+/// Errors of training and evaluation.
+#[derive(Debug, Error)]
+pub enum TrainError {
+    /// A configuration value is outside its valid range.
+    #[error("invalid config: `{field}` = {value}; expected {expected}")]
+    InvalidConfig {
+        /// Dotted field name.
+        field: String,
+        /// Given value.
+        value: String,
+        /// Valid range.
+        expected: String,
+    },
+    /// A config file could not be parsed.
+    #[error("cannot parse `{source_name}`: {message}")]
+    Parse {
+        /// File or name.
+        source_name: String,
+        /// Parser message.
+        message: String,
+    },
+    /// A `KEY=VALUE` override did not apply.
+    #[error("cannot apply override `{key}`: {message}")]
+    Override {
+        /// The key.
+        key: String,
+        /// Why.
+        message: String,
+    },
+    /// The arena rejected something.
+    #[error(transparent)]
+    Sim(#[from] limbs_sim::SimError),
+    /// The policy rejected something.
+    #[error(transparent)]
+    Policy(#[from] limbs_policy::PolicyError),
+    /// A file could not be read or written.
+    #[error("I/O error on `{path}`: {message}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The OS message.
+        message: String,
+    },
+    /// A checkpoint is unreadable or does not fit.
+    #[error("checkpoint `{path}`: {message}")]
+    Checkpoint {
+        /// The path.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Wraps an I/O error with its path.
+pub(crate) fn io_err(path: impl AsRef<std::path::Path>, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io {
+        path: path.as_ref().display().to_string(),
+        message: e.to_string(),
+    }
+}
