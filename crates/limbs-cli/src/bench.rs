@@ -39,11 +39,22 @@ pub struct BenchArgs {
     /// Skip the bare-Rapier peer.
     #[arg(long)]
     no_peer: bool,
+    /// Also time the learning side: DGN inference over a batch and one PPO
+    /// forward + backward + RMSProp step over 2048 env steps x 6 limbs.
+    #[arg(long)]
+    learning: bool,
 }
 
+/// Highest and median of rates.
 fn summarize(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
     (v[v.len() - 1], v[v.len() / 2])
+}
+
+/// Lowest and median of durations.
+fn fastest(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (v[0], v[v.len() / 2])
 }
 
 fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<f64> {
@@ -110,6 +121,73 @@ fn bare_rapier_steps_per_second(name: &str, steps: usize, seed: u64) -> Result<f
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
+/// Real assembly graphs: 6-limb `standup` arenas after random linking.
+fn sample_graphs(envs: usize, seed: u64) -> Result<(Vec<f32>, Vec<i32>)> {
+    let cfg = scenario::load("standup")?;
+    let mut v = VecEnv::new(cfg, envs, seed, 1)?;
+    let mut ctl = RandomController::new(seed);
+    ctl.p_link = 0.3;
+    let mut actions = vec![LimbAction::default(); envs * 6];
+    for _ in 0..60 {
+        for (e, chunk) in actions.chunks_mut(6).enumerate() {
+            ctl.act(&v.envs()[e], chunk);
+        }
+        v.step(&actions)?;
+    }
+    let mut parents = Vec::new();
+    for (e, env) in v.envs().iter().enumerate() {
+        parents.extend(env.graph().parents().iter().map(|&p| if p < 0 { -1 } else { (e * 6) as i32 + p }));
+    }
+    Ok((v.observations().to_vec(), parents))
+}
+
+fn learning_bench(repeats: usize) -> Result<()> {
+    use burn::optim::GradientsParams;
+    use burn::prelude::*;
+    use limbs_policy::{cpu, LevelPlan, Policy, PolicyConfig, PolicyKind};
+    println!("\nLearning side (burn {} on the flex CPU backend), best of {repeats}\n", "0.22.1");
+    println!("| measurement | rows | ms (best) | ms (median) |");
+    println!("|---|---|---|---|");
+    for kind in [PolicyKind::Dgn, PolicyKind::Monolithic] {
+        let name = kind.name();
+        // Inference: 16 arenas x 6 limbs with message passing.
+        let (obs, parents) = sample_graphs(16, 1)?;
+        let device = cpu();
+        let policy = Policy::new(&PolicyConfig { kind, ..Default::default() }, limbs_sim::OBS_DIM, 6, 0, &device)?;
+        let mut times = Vec::new();
+        for _ in 0..repeats.max(3) * 20 {
+            let t0 = Instant::now();
+            let plan = LevelPlan::from_parents(&parents).to_device(&device);
+            let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [96, limbs_sim::OBS_DIM]), &device);
+            let out = policy.forward(x, &plan).into_data();
+            std::hint::black_box(out);
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let (best, med) = fastest(times);
+        println!("| {name} inference, 16 arenas x 6 limbs (graph upload included) | 96 | {best:.3} | {med:.3} |");
+        // Training step over 2048 env steps x 6 limbs.
+        let (obs, parents) = sample_graphs(2048, 2)?;
+        let ad = cpu().autodiff();
+        let mut policy = Policy::new(&PolicyConfig { kind, ..Default::default() }, limbs_sim::OBS_DIM, 6, 0, &ad)?;
+        let mut optim = limbs_train::ppo::optimizer(&limbs_train::PpoConfig::default());
+        let rows = parents.len();
+        let plan = LevelPlan::from_parents(&parents).to_device(&ad);
+        let mut times = Vec::new();
+        for _ in 0..repeats.max(3) {
+            let t0 = Instant::now();
+            let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [rows, limbs_sim::OBS_DIM]), &ad);
+            let out = policy.forward(x, &plan);
+            let loss = (out.clone() * out).mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &policy);
+            policy = optim.step(3e-4, policy, grads);
+            times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let (best, med) = fastest(times);
+        println!("| {name} forward + backward + RMSProp step, 2048 env steps x 6 limbs | {rows} | {best:.1} | {med:.1} |");
+    }
+    Ok(())
+}
+
 /// Runs the benchmark and prints a Markdown table.
 pub fn run(args: &BenchArgs) -> Result<()> {
     println!(
@@ -172,6 +250,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let (best, _) = summarize(results);
         let b = *base.get_or_insert(best);
         println!("| {t} | {best:.0} | {:.2}x |", best / b);
+    }
+    if args.learning {
+        learning_bench(args.repeats)?;
     }
     Ok(())
 }

@@ -68,7 +68,10 @@ enum Command {
     Record {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// Policy that acts.
+        /// A run folder or checkpoint of a trained model (instead of --policy).
+        #[arg(long)]
+        model: Option<String>,
+        /// Hand-written policy that acts when no --model is given.
         #[arg(long, value_enum, default_value = "random")]
         policy: PolicyName,
         /// Episode seed.
@@ -126,6 +129,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Scenarios { show } => episodes::scenarios(show.as_deref()),
         Command::Record {
             scenario,
+            model: Some(model),
+            seed,
+            steps,
+            out,
+            ..
+        } => training::record_model(&model, &scenario, seed, steps, &out),
+        Command::Record {
+            scenario,
+            model: None,
             policy,
             seed,
             steps,

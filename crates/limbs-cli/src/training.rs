@@ -140,3 +140,48 @@ pub fn eval_model(
     }
     Ok(())
 }
+
+/// Runs `limbs record --model`: one episode of a trained policy (sampling, as in training).
+pub fn record_model(model: &str, scenario: &ScenarioArgs, seed: u64, steps: usize, out: &str) -> Result<()> {
+    use limbs_policy::dist::sample;
+    use limbs_sim::record::Recorder;
+    use limbs_sim::{Env, LimbAction};
+    use limbs_train::rollout::{forward_rows, log_std_of, to_actions, OBS_CLIP};
+    use rand::SeedableRng;
+    let loaded = trainer::load_model(Path::new(model))?;
+    let mut cfg = scenario.load()?;
+    cfg.episode.max_steps = cfg.episode.max_steps.max(steps);
+    let n = cfg.episode.num_limbs;
+    if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
+        bail!("a monolithic policy trained on {} limbs cannot control {n}", loaded.policy.num_limbs());
+    }
+    let mut env = Env::new(cfg, seed)?;
+    let mut rec = Recorder::new(&env, &scenario.scenario, &format!("{} ({model})", loaded.meta.config.policy.kind.name()), seed);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
+    let log_std = log_std_of(&loaded.policy);
+    let device = limbs_policy::cpu();
+    let (mut normed, mut samples) = (Vec::new(), Vec::new());
+    let mut actions = vec![LimbAction::default(); n];
+    for _ in 0..steps {
+        loaded.obs_rms.normalize(env.observations(), OBS_CLIP, &mut normed);
+        let outp = forward_rows(&loaded.policy, &normed, env.graph().parents(), n, &device);
+        sample(&outp, &log_std, false, &mut rng, &mut samples);
+        to_actions(&samples, &mut actions);
+        let o = env.step(&actions)?;
+        rec.push(&env, &actions);
+        if o.terminated || o.truncated {
+            break;
+        }
+    }
+    let rec = rec.finish(&env);
+    rec.save(out).with_context(|| format!("writing {out}"))?;
+    println!(
+        "recorded {} steps of {} ({model}) to {out}: score {:.2}, normalised {:.3}, max assembly {}",
+        rec.frames.len() - 1,
+        scenario.scenario,
+        rec.summary.stats.score,
+        rec.summary.normalized_score,
+        rec.summary.stats.max_assembly_size
+    );
+    Ok(())
+}

@@ -23,7 +23,9 @@ pub struct WorldConfig {
     /// Control step in seconds: one `step` call advances the world by this much. Default 0.02 (50 Hz).
     pub dt: f32,
     /// Physics substeps per control step (Rapier's TGS-soft solver iterations, each of which
-    /// integrates `dt / substeps`). Default 4.
+    /// integrates `dt / substeps`). Default 8: at 4, a trained DGN found a bounce of its
+    /// star-shaped assembly that gains energy (hitting the floor at 7 m/s, leaving at
+    /// 14–20 m/s, leaping 8 m); at 8 and 16 the same policy and seeds stayed under 1 m.
     pub substeps: usize,
     /// Linear velocity (m/s) above which a body counts as exploded and the episode ends
     /// with `unstable = true`. Default 100.
@@ -36,7 +38,7 @@ impl Default for WorldConfig {
             gravity: 9.81,
             friction: 0.6,
             dt: 0.02,
-            substeps: 4,
+            substeps: 8,
             max_linear_speed: 100.0,
         }
     }
@@ -86,9 +88,16 @@ pub struct LimbConfig {
     pub max_angular_speed: f32,
     /// Magnet range in limb lengths, measured from the parent end to a free child end. Default 1.33.
     pub magnet_range: f32,
-    /// Time in seconds over which a new dock is eased in: the joint anchor slides from where
-    /// the child end was to the parent end. Default 0.5.
-    pub dock_time: f32,
+    /// Largest force (N) of the magnet pulling a linked child end to the parent end, until
+    /// the ends meet and lock into a ball joint. Default 30. Bounded so that the magnet
+    /// cannot throw limbs: with a stiff joint created across the gap (or an anchor slid in
+    /// over 0.5 s) trained assemblies pumped energy through link/unlink cycles and leapt
+    /// tens of metres.
+    pub magnet_force: f32,
+    /// Magnet stiffness (N/m) below the force cap. Default 1000 (the cap is reached 3 cm out).
+    pub magnet_stiffness: f32,
+    /// Magnet damping (N·s/m) on the relative velocity of the two ends. Default 20.
+    pub magnet_damping: f32,
     /// Range, in limb lengths, of the sensor that reports the nearest linkable child end.
     /// Default 1.33 (the magnet range: it reports what the limb could link to).
     pub link_sensor_range: f32,
@@ -110,7 +119,9 @@ impl Default for LimbConfig {
             motor_speed: 5.0,
             max_angular_speed: 30.0,
             magnet_range: 1.33,
-            dock_time: 0.5,
+            magnet_force: 30.0,
+            magnet_stiffness: 1000.0,
+            magnet_damping: 20.0,
             link_sensor_range: 1.33,
             height_grid_spacing: 0.25,
             actuation: Actuation::SelfTorque,
@@ -339,7 +350,9 @@ impl EnvConfig {
         positive("limb.motor_speed", l.motor_speed)?;
         positive("limb.max_angular_speed", l.max_angular_speed)?;
         positive("limb.magnet_range", l.magnet_range)?;
-        non_negative("limb.dock_time", l.dock_time)?;
+        positive("limb.magnet_force", l.magnet_force)?;
+        non_negative("limb.magnet_stiffness", l.magnet_stiffness)?;
+        non_negative("limb.magnet_damping", l.magnet_damping)?;
         non_negative("limb.link_sensor_range", l.link_sensor_range)?;
         positive("limb.height_grid_spacing", l.height_grid_spacing)?;
 

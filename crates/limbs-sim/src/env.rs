@@ -104,7 +104,6 @@ pub struct Env {
     rewards: Vec<f32>,
     stats: EpisodeStats,
     done: bool,
-    dock_steps: u32,
     // Scratch, kept to avoid allocation in `step`.
     assembly_scratch: Vec<f32>,
     assembly_of_step: Vec<u32>,
@@ -116,7 +115,6 @@ impl Env {
     pub fn new(cfg: EnvConfig, seed: u64) -> SimResult<Self> {
         cfg.validate()?;
         let n = cfg.episode.num_limbs;
-        let dock_steps = (cfg.limb.dock_time / cfg.world.dt).round() as u32;
         let mut env = Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
             world: physics::new_world(&cfg),
@@ -133,7 +131,6 @@ impl Env {
             rewards: vec![0.0; n],
             stats: EpisodeStats::default(),
             done: false,
-            dock_steps,
             assembly_scratch: Vec::with_capacity(2 * n),
             assembly_of_step: vec![0; n],
             num_assemblies_step: n,
@@ -167,16 +164,8 @@ impl Env {
         if self.cfg.episode.morphology == Morphology::Chain {
             let half = 0.5 * self.cfg.limb.length;
             for k in 1..n {
-                self.read_states();
-                let tip = to_vec(self.states[k].child_end);
-                let dock = physics::create_dock(
-                    &mut self.world,
-                    self.bodies[k - 1],
-                    self.bodies[k],
-                    tip,
-                    half,
-                    0,
-                );
+                let dock =
+                    physics::create_dock(&mut self.world, self.bodies[k - 1], self.bodies[k], half, true);
                 self.docks[k] = Some(dock);
                 self.graph.link(k - 1, k);
             }
@@ -279,15 +268,7 @@ impl Env {
             let Some((j, _)) = self.nearest_linkable(i, range) else {
                 continue;
             };
-            let tip = to_vec(self.states[j].child_end);
-            let dock = physics::create_dock(
-                &mut self.world,
-                self.bodies[i],
-                self.bodies[j],
-                tip,
-                half,
-                self.dock_steps,
-            );
+            let dock = physics::create_dock(&mut self.world, self.bodies[i], self.bodies[j], half, false);
             self.docks[j] = Some(dock);
             for &sibling in self.graph.children(i) {
                 let h = physics::insert_sibling_guard(
@@ -350,9 +331,6 @@ impl Env {
         } else {
             0.0
         };
-        for d in self.docks.iter_mut().flatten() {
-            physics::advance_dock(&mut self.world, d, half);
-        }
         for i in 0..self.bodies.len() {
             let gust = if self.cfg.wind.enabled {
                 advance_gust(
@@ -377,6 +355,20 @@ impl Env {
                     .position()
                     .transform_point(Vector::new(0.0, 0.0, g.axial_offset));
                 body.add_force_at_point(to_vec(g.force), point, false);
+            }
+        }
+        for (child, dock) in self.docks.iter_mut().enumerate() {
+            if let (Some(d), Some(parent)) = (dock.as_mut(), self.graph.parent(child)) {
+                physics::pull_dock(
+                    &mut self.world,
+                    d,
+                    self.bodies[parent],
+                    self.bodies[child],
+                    half,
+                    l.magnet_stiffness,
+                    l.magnet_damping,
+                    l.magnet_force,
+                );
             }
         }
         for (i, a) in actions.iter().enumerate() {

@@ -33,25 +33,26 @@ pub fn insert_sibling_guard(
     world.insert_impulse_joint(a, b, joint)
 }
 
-/// A dock being eased in (or finished): the joint and the path of its parent-side anchor.
+/// A dock: while `locked` is false the magnet pulls the child end towards the parent end
+/// with a bounded force, and a constraint-free joint only keeps the pair's contacts off;
+/// once the ends meet it is replaced by a ball joint.
 #[derive(Debug, Clone, Copy)]
 pub struct Dock {
-    /// The ball joint between parent (body 1) and child (body 2).
+    /// The joint between parent (body 1) and child (body 2): contact guard, then ball joint.
     pub joint: ImpulseJointHandle,
-    /// Parent-frame anchor at creation: where the child end was (m, parent frame).
-    pub start_anchor: Vector,
-    /// Control steps of easing done.
-    pub steps_done: u32,
-    /// Control steps the easing lasts (0: docked at once).
-    pub steps_total: u32,
+    /// Whether the ball joint holds.
+    pub locked: bool,
 }
 
 impl Dock {
-    /// Whether the anchor has reached the parent end.
+    /// Whether the ends have met and the ball joint holds.
     pub fn is_complete(&self) -> bool {
-        self.steps_done >= self.steps_total
+        self.locked
     }
 }
+
+/// Gap (m) between the tips at which a pulling dock locks into a ball joint.
+pub const LOCK_DISTANCE: f32 = 0.03;
 
 /// A fresh Rapier world with the configured gravity, step and solver settings.
 pub fn new_world(cfg: &EnvConfig) -> PhysicsWorld {
@@ -64,7 +65,8 @@ pub fn new_world(cfg: &EnvConfig) -> PhysicsWorld {
     world
 }
 
-/// Inserts the ground boxes of `terrain` as fixed colliders.
+/// Inserts the ground boxes of `terrain` as fixed colliders; walls are frictionless (the
+/// `Min` combine rule makes the contact take the wall's zero).
 pub fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f32) {
     for b in terrain.boxes() {
         let half = Vector::new(
@@ -79,7 +81,8 @@ pub fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f32)
         );
         let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
             .translation(centre)
-            .friction(friction)
+            .friction(if b.wall { 0.0 } else { friction })
+            .friction_combine_rule(CoefficientCombineRule::Min)
             .restitution(0.0)
             .user_data(GROUND_USER_DATA)
             .build();
@@ -128,47 +131,64 @@ pub fn insert_limb(
     world.insert(body, collider).0
 }
 
-/// Creates the ball joint of a new dock. The parent-side anchor starts at `child_tip_world`
-/// (so the joint holds at creation) and is eased to the parent end by [`advance_dock`].
-pub fn create_dock(
-    world: &mut PhysicsWorld,
-    parent: RigidBodyHandle,
-    child: RigidBodyHandle,
-    child_tip_world: Vector,
-    half_length: f32,
-    steps_total: u32,
-) -> Dock {
-    let start_anchor = if steps_total == 0 {
-        Vector::new(0.0, 0.0, half_length)
-    } else {
-        world.bodies[parent]
-            .position()
-            .inverse_transform_point(child_tip_world)
-    };
-    let joint = SphericalJointBuilder::new()
-        .local_anchor1(start_anchor)
+fn ball_joint(half_length: f32) -> SphericalJointBuilder {
+    SphericalJointBuilder::new()
+        .local_anchor1(Vector::new(0.0, 0.0, half_length))
         .local_anchor2(Vector::new(0.0, 0.0, -half_length))
-        .contacts_enabled(false);
-    let joint = world.insert_impulse_joint(parent, child, joint);
-    Dock {
-        joint,
-        start_anchor,
-        steps_done: 0,
-        steps_total,
-    }
+        .contacts_enabled(false)
 }
 
-/// Moves an easing dock's anchor one control step along a smoothstep path to the parent end.
-pub fn advance_dock(world: &mut PhysicsWorld, dock: &mut Dock, half_length: f32) {
-    if dock.is_complete() {
+/// Starts a dock of `child`'s child end on `parent`'s parent end: locked at once when
+/// `locked` (pre-built chains, whose ends already coincide), else pulling.
+pub fn create_dock(world: &mut PhysicsWorld, parent: RigidBodyHandle, child: RigidBodyHandle, half_length: f32, locked: bool) -> Dock {
+    let joint = if locked {
+        world.insert_impulse_joint(parent, child, ball_joint(half_length))
+    } else {
+        insert_sibling_guard(world, parent, child)
+    };
+    Dock { joint, locked }
+}
+
+/// One control step of a pulling dock: a spring–damper between the two tips,
+/// `F = k·d + c·v` with `d` the gap and `v` the relative tip velocity, its magnitude capped at
+/// `max_force` (N), applied as an action–reaction pair at the tips; locks the dock into a
+/// ball joint once the tips are within [`LOCK_DISTANCE`].
+#[allow(clippy::too_many_arguments)]
+pub fn pull_dock(
+    world: &mut PhysicsWorld,
+    dock: &mut Dock,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    half_length: f32,
+    stiffness: f32,
+    damping: f32,
+    max_force: f32,
+) {
+    if dock.locked {
         return;
     }
-    dock.steps_done += 1;
-    let t = dock.steps_done as f32 / dock.steps_total as f32;
-    let s = t * t * (3.0 - 2.0 * t);
-    let target = Vector::new(0.0, 0.0, half_length);
-    let anchor = dock.start_anchor + (target - dock.start_anchor) * s;
-    if let Some(j) = world.impulse_joints.get_mut(dock.joint, true) {
-        j.data.set_local_anchor1(anchor);
+    let (pt, pv) = {
+        let b = &world.bodies[parent];
+        let p = b.position().transform_point(Vector::new(0.0, 0.0, half_length));
+        (p, b.velocity_at_point(p))
+    };
+    let (ct, cv) = {
+        let b = &world.bodies[child];
+        let p = b.position().transform_point(Vector::new(0.0, 0.0, -half_length));
+        (p, b.velocity_at_point(p))
+    };
+    let gap = pt - ct;
+    if gap.length() <= LOCK_DISTANCE {
+        world.remove_impulse_joint(dock.joint);
+        dock.joint = world.insert_impulse_joint(parent, child, ball_joint(half_length));
+        dock.locked = true;
+        return;
     }
+    let mut f = gap * stiffness + (pv - cv) * damping;
+    let m = f.length();
+    if m > max_force {
+        f *= max_force / m;
+    }
+    world.bodies[child].add_force_at_point(f, ct, true);
+    world.bodies[parent].add_force_at_point(-f, pt, true);
 }

@@ -42,8 +42,10 @@ pub struct TerrainConfig {
     pub feature_start: Option<f32>,
     /// Centre of the spawn square along X (m); the square is centred on y = 0. Default 0.
     pub spawn_x: f32,
-    /// Height (m, above the highest tile) of walls along the four edges of the grid; 0 for
-    /// none. Default 0. The stand-up arenas use 5 m so that limbs cannot wander off into the pit.
+    /// Height (m, above the highest tile) of frictionless walls along the four edges of the
+    /// grid; 0 for none. Default 0. The stand-up arenas use 5 m so that limbs cannot wander off
+    /// into the pit (frictionless, because with friction trained assemblies climbed them like
+    /// powered wheels and stood on top).
     pub edge_wall_height: f32,
     /// The generator and its parameters.
     pub generator: Generator,
@@ -379,6 +381,19 @@ pub struct GroundBox {
     pub min: [f32; 3],
     /// Upper corner (x, y, z).
     pub max: [f32; 3],
+    /// A frictionless wall (edge and pit walls), so that limbs cannot climb it like wheels.
+    pub wall: bool,
+}
+
+/// Four frictionless walls of thickness `t` just outside the rectangle `[x0, x1] × [y0, y1]`.
+fn walls(x0: f32, x1: f32, y0: f32, y1: f32, z0: f32, z1: f32, t: f32) -> [GroundBox; 4] {
+    let b = |min: [f32; 3], max: [f32; 3]| GroundBox { min, max, wall: true };
+    [
+        b([x0 - t, y0 - t, z0], [x0, y1 + t, z1]),
+        b([x1, y0 - t, z0], [x1 + t, y1 + t, z1]),
+        b([x0, y0 - t, z0], [x1, y0, z1]),
+        b([x0, y1, z0], [x1, y1 + t, z1]),
+    ]
 }
 
 impl Terrain {
@@ -568,45 +583,23 @@ impl Terrain {
                         self.y_min + (y1 + 1) as f32 * ts,
                         top.max(self.pit_floor + 0.01),
                     ],
+                    wall: false,
                 });
             }
         }
         if self.edge_wall_height > 0.0 {
             let (x0, x1, y0, y1) = (self.x_min, self.x_max(), self.y_min, -self.y_min);
             let (z0, z1) = (self.pit_floor, self.max_height() + self.edge_wall_height);
-            let t = 0.5; // wall thickness (m), outside the grid
-            out.extend([
-                GroundBox { min: [x0 - t, y0 - t, z0], max: [x0, y1 + t, z1] },
-                GroundBox { min: [x1, y0 - t, z0], max: [x1 + t, y1 + t, z1] },
-                GroundBox { min: [x0, y0 - t, z0], max: [x1, y0, z1] },
-                GroundBox { min: [x0, y1, z0], max: [x1, y1 + t, z1] },
-            ]);
+            out.extend(walls(x0, x1, y0, y1, z0, z1, 0.5));
         }
         let (x0, x1) = (self.x_min - PIT_MARGIN, self.x_max() + PIT_MARGIN);
         let (y0, y1) = (self.y_min - PIT_MARGIN, -self.y_min + PIT_MARGIN);
         let (z0, z1) = (self.pit_floor - 1.0, self.max_height() + PIT_WALL_HEIGHT);
-        let t = 1.0; // wall thickness (m)
-        out.extend([
-            GroundBox {
-                min: [x0 - t, y0 - t, z0],
-                max: [x0, y1 + t, z1],
-            },
-            GroundBox {
-                min: [x1, y0 - t, z0],
-                max: [x1 + t, y1 + t, z1],
-            },
-            GroundBox {
-                min: [x0, y0 - t, z0],
-                max: [x1, y0, z1],
-            },
-            GroundBox {
-                min: [x0, y1, z0],
-                max: [x1, y1 + t, z1],
-            },
-        ]);
+        out.extend(walls(x0, x1, y0, y1, z0, z1, 1.0));
         out.push(GroundBox {
             min: [x0, y0, z0],
             max: [x1, y1, self.pit_floor],
+            wall: false,
         });
         out
     }
