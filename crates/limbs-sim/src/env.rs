@@ -8,7 +8,8 @@
 //!    in another assembly) within `limb.magnet_range` limb lengths of the requesting limb's
 //!    parent end, measured tip to tip; ties go to the lower limb index. No candidate: no effect.
 //! 3. Assembly membership is frozen for the reward of this step.
-//! 4. Docks being eased move their anchors; torques, buoyancy and gusts are applied.
+//! 4. Magnets pull linked child ends in (locking into ball joints when the tips meet);
+//!    torques, buoyancy and gusts are applied.
 //! 5. Rapier advances `world.dt` with `world.substeps` solver substeps; angular speeds are
 //!    capped at `limb.max_angular_speed`.
 //! 6. Guard rails: a non-finite state, a speed above `world.max_linear_speed` or a limb
@@ -767,7 +768,7 @@ impl Env {
         self.done
     }
 
-    /// Whether limb `child`'s dock is still being eased in.
+    /// Whether the magnet is still pulling limb `child` in (its ball joint not yet locked).
     pub fn is_docking(&self, child: usize) -> bool {
         self.docks[child].is_some_and(|d| !d.is_complete())
     }

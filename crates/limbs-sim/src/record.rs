@@ -32,7 +32,7 @@ pub struct LimbFrame {
     pub child_end: [f32; 3],
     /// Index of the limb whose parent end holds this limb's child end, or null.
     pub parent: Option<usize>,
-    /// Whether that dock is still being eased in.
+    /// Whether the magnet is still pulling this limb in (its ball joint not yet locked).
     pub docking: bool,
     /// Touch at the (parent end, child end).
     pub touch: [Touch; 2],
