@@ -136,7 +136,13 @@ fn sample_graphs(envs: usize, seed: u64) -> Result<(Vec<f32>, Vec<i32>)> {
     }
     let mut parents = Vec::new();
     for (e, env) in v.envs().iter().enumerate() {
-        parents.extend(env.graph().parents().iter().map(|&p| if p < 0 { -1 } else { (e * 6) as i32 + p }));
+        parents.extend(env.graph().parents().iter().map(|&p| {
+            if p < 0 {
+                -1
+            } else {
+                (e * 6) as i32 + p
+            }
+        }));
     }
     Ok((v.observations().to_vec(), parents))
 }
@@ -145,7 +151,7 @@ fn learning_bench(repeats: usize) -> Result<()> {
     use burn::optim::GradientsParams;
     use burn::prelude::*;
     use limbs_policy::{cpu, LevelPlan, Policy, PolicyConfig, PolicyKind};
-    println!("\nLearning side (burn {} on the flex CPU backend), best of {repeats}\n", "0.22.1");
+    println!("\nLearning side (burn 0.22.1 on the flex CPU backend), best of {repeats}\n");
     println!("| measurement | rows | ms (best) | ms (median) |");
     println!("|---|---|---|---|");
     for kind in [PolicyKind::Dgn, PolicyKind::Monolithic] {
@@ -153,12 +159,24 @@ fn learning_bench(repeats: usize) -> Result<()> {
         // Inference: 16 arenas x 6 limbs with message passing.
         let (obs, parents) = sample_graphs(16, 1)?;
         let device = cpu();
-        let policy = Policy::new(&PolicyConfig { kind, ..Default::default() }, limbs_sim::OBS_DIM, 6, 0, &device)?;
+        let policy = Policy::new(
+            &PolicyConfig {
+                kind,
+                ..Default::default()
+            },
+            limbs_sim::OBS_DIM,
+            6,
+            0,
+            &device,
+        )?;
         let mut times = Vec::new();
         for _ in 0..repeats.max(3) * 20 {
             let t0 = Instant::now();
             let plan = LevelPlan::from_parents(&parents).to_device(&device);
-            let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [96, limbs_sim::OBS_DIM]), &device);
+            let x = Tensor::<2>::from_data(
+                TensorData::new(obs.clone(), [96, limbs_sim::OBS_DIM]),
+                &device,
+            );
             let out = policy.forward(x, &plan).into_data();
             std::hint::black_box(out);
             times.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -168,14 +186,26 @@ fn learning_bench(repeats: usize) -> Result<()> {
         // Training step over 2048 env steps x 6 limbs.
         let (obs, parents) = sample_graphs(2048, 2)?;
         let ad = cpu().autodiff();
-        let mut policy = Policy::new(&PolicyConfig { kind, ..Default::default() }, limbs_sim::OBS_DIM, 6, 0, &ad)?;
+        let mut policy = Policy::new(
+            &PolicyConfig {
+                kind,
+                ..Default::default()
+            },
+            limbs_sim::OBS_DIM,
+            6,
+            0,
+            &ad,
+        )?;
         let mut optim = limbs_train::ppo::optimizer(&limbs_train::PpoConfig::default());
         let rows = parents.len();
         let plan = LevelPlan::from_parents(&parents).to_device(&ad);
         let mut times = Vec::new();
         for _ in 0..repeats.max(3) {
             let t0 = Instant::now();
-            let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [rows, limbs_sim::OBS_DIM]), &ad);
+            let x = Tensor::<2>::from_data(
+                TensorData::new(obs.clone(), [rows, limbs_sim::OBS_DIM]),
+                &ad,
+            );
             let out = policy.forward(x, &plan);
             let loss = (out.clone() * out).mean();
             let grads = GradientsParams::from_grads(loss.backward(), &policy);

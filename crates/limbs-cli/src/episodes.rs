@@ -38,6 +38,7 @@ pub fn record(
     seed: u64,
     steps: usize,
     out: &str,
+    html: Option<&str>,
 ) -> Result<()> {
     let cfg = args.load()?;
     let mut env = Env::new(cfg, seed)?;
@@ -53,7 +54,7 @@ pub fn record(
         }
     }
     let rec = rec.finish(&env);
-    rec.save(out).with_context(|| format!("writing {out}"))?;
+    crate::viewing::save_recording(&rec, out, html)?;
     println!(
         "recorded {} steps of {} ({}) to {out}: score {:.2}, normalised {:.3}, max assembly {}",
         rec.frames.len() - 1,

@@ -5,6 +5,7 @@
 mod bench;
 mod episodes;
 mod training;
+mod viewing;
 
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
@@ -80,9 +81,12 @@ enum Command {
         /// Steps to record (the episode may end earlier).
         #[arg(long, default_value_t = 1200)]
         steps: usize,
-        /// Output path (.json or .json.gz).
+        /// Output path (.json, .json.gz, or .html for a replay page only).
         #[arg(long, default_value = "episode.json")]
         out: String,
+        /// Also write a self-contained 3D replay page here (.html).
+        #[arg(long)]
+        html: Option<String>,
     },
     /// Train a policy with PPO (no arguments: a short stand-up demo).
     Train(training::TrainArgs),
@@ -111,7 +115,20 @@ enum Command {
         /// Also write the result as JSON here.
         #[arg(long)]
         out: Option<String>,
+        /// With --model: also record one episode (seed --seed) here: .json, .json.gz or .html.
+        #[arg(long)]
+        record: Option<String>,
     },
+    /// Turn a recorded episode into a self-contained 3D replay page (three.js, no network).
+    Replay {
+        /// The recorded episode (.json or .json.gz).
+        episode: String,
+        /// Output HTML file.
+        #[arg(long, default_value = "episode.html")]
+        out: String,
+    },
+    /// Render a recorded episode to a GIF, PNG or MP4 with the deterministic software renderer.
+    Render(viewing::RenderArgs),
     /// Measure simulation throughput (single thread and batch scaling).
     Bench(bench::BenchArgs),
 }
@@ -133,8 +150,9 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             steps,
             out,
+            html,
             ..
-        } => training::record_model(&model, &scenario, seed, steps, &out),
+        } => training::record_model(&model, &scenario, seed, steps, false, &out, html.as_deref()),
         Command::Record {
             scenario,
             model: None,
@@ -142,7 +160,8 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             steps,
             out,
-        } => episodes::record(&scenario, policy, seed, steps, &out),
+            html,
+        } => episodes::record(&scenario, policy, seed, steps, &out, html.as_deref()),
         Command::Train(args) => training::train(&args),
         Command::Eval {
             scenario,
@@ -152,8 +171,31 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             seed,
             out,
+            record,
             ..
-        } => training::eval_model(&model, &scenario, deterministic, episodes, steps, seed, out.as_deref()),
+        } => {
+            training::eval_model(
+                &model,
+                &scenario,
+                deterministic,
+                episodes,
+                steps,
+                seed,
+                out.as_deref(),
+            )?;
+            match record {
+                Some(path) => training::record_model(
+                    &model,
+                    &scenario,
+                    seed,
+                    steps,
+                    deterministic,
+                    &path,
+                    None,
+                ),
+                None => Ok(()),
+            }
+        }
         Command::Eval {
             scenario,
             model: None,
@@ -162,8 +204,16 @@ fn run(cli: Cli) -> Result<()> {
             steps,
             seed,
             out,
+            record: None,
             ..
         } => episodes::eval(&scenario, policy, episodes, steps, seed, out.as_deref()),
+        Command::Eval {
+            record: Some(_), ..
+        } => {
+            anyhow::bail!("--record needs --model (use `limbs record --policy ...` for hand-written policies)")
+        }
+        Command::Replay { episode, out } => viewing::replay(&episode, &out),
+        Command::Render(args) => viewing::render(&args),
         Command::Bench(args) => bench::run(&args),
     }
 }

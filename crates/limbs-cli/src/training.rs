@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use limbs_train::evaluate::{evaluate, mean_std};
+use limbs_train::evaluate::{evaluate, mean_std, EvalSpec};
 use limbs_train::trainer::{self, RunOptions};
 use limbs_train::TrainConfig;
 
@@ -47,13 +47,16 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     } else {
         match &args.config {
             Some(p) => {
-                let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("reading {}", p.display()))?;
                 TrainConfig::from_toml_str(&text, &p.display().to_string())?
             }
             None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,
         }
     };
-    if args.resume.is_some() && (!args.overrides.is_empty() || args.seed.is_some() || args.name.is_some()) {
+    if args.resume.is_some()
+        && (!args.overrides.is_empty() || args.seed.is_some() || args.name.is_some())
+    {
         bail!("--resume continues a run as configured; it takes no --set, --seed or --name");
     }
     cfg = cfg.with_overrides(&args.overrides)?;
@@ -75,7 +78,10 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         cfg.env.scenario,
         cfg.total_steps,
         cfg.env.num_envs,
-        args.resume.clone().unwrap_or(args.runs_dir.join(&cfg.name)).display()
+        args.resume
+            .clone()
+            .unwrap_or(args.runs_dir.join(&cfg.name))
+            .display()
     );
     let s = trainer::train(cfg, &opts)?;
     let e = &s.final_eval;
@@ -113,10 +119,12 @@ pub fn eval_model(
         &loaded.policy,
         &loaded.obs_rms,
         &env_cfg,
-        episodes,
-        steps,
-        seed,
-        deterministic,
+        EvalSpec {
+            episodes,
+            steps,
+            seed,
+            deterministic,
+        },
         &limbs_policy::cpu(),
     )?;
     let (sm, ss) = mean_std(&r.scores);
@@ -136,13 +144,23 @@ pub fn eval_model(
             "mean_assembly_size": am, "unstable_episodes": r.unstable, "scores": r.scores,
             "normalized_scores": r.normalized,
         });
-        std::fs::write(path, serde_json::to_string_pretty(&json)?).with_context(|| format!("writing {path}"))?;
+        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+            .with_context(|| format!("writing {path}"))?;
     }
     Ok(())
 }
 
 /// Runs `limbs record --model`: one episode of a trained policy (sampling, as in training).
-pub fn record_model(model: &str, scenario: &ScenarioArgs, seed: u64, steps: usize, out: &str) -> Result<()> {
+/// Records one episode of a trained model (sampled actions, or means with `deterministic`).
+pub fn record_model(
+    model: &str,
+    scenario: &ScenarioArgs,
+    seed: u64,
+    steps: usize,
+    deterministic: bool,
+    out: &str,
+    html: Option<&str>,
+) -> Result<()> {
     use limbs_policy::dist::sample;
     use limbs_sim::record::Recorder;
     use limbs_sim::{Env, LimbAction};
@@ -153,19 +171,29 @@ pub fn record_model(model: &str, scenario: &ScenarioArgs, seed: u64, steps: usiz
     cfg.episode.max_steps = cfg.episode.max_steps.max(steps);
     let n = cfg.episode.num_limbs;
     if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
-        bail!("a monolithic policy trained on {} limbs cannot control {n}", loaded.policy.num_limbs());
+        bail!(
+            "a monolithic policy trained on {} limbs cannot control {n}",
+            loaded.policy.num_limbs()
+        );
     }
     let mut env = Env::new(cfg, seed)?;
-    let mut rec = Recorder::new(&env, &scenario.scenario, &format!("{} ({model})", loaded.meta.config.policy.kind.name()), seed);
+    let mut rec = Recorder::new(
+        &env,
+        &scenario.scenario,
+        &format!("{} ({model})", loaded.meta.config.policy.kind.name()),
+        seed,
+    );
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xE7A1);
     let log_std = log_std_of(&loaded.policy);
     let device = limbs_policy::cpu();
     let (mut normed, mut samples) = (Vec::new(), Vec::new());
     let mut actions = vec![LimbAction::default(); n];
     for _ in 0..steps {
-        loaded.obs_rms.normalize(env.observations(), OBS_CLIP, &mut normed);
+        loaded
+            .obs_rms
+            .normalize(env.observations(), OBS_CLIP, &mut normed);
         let outp = forward_rows(&loaded.policy, &normed, env.graph().parents(), n, &device);
-        sample(&outp, &log_std, false, &mut rng, &mut samples);
+        sample(&outp, &log_std, deterministic, &mut rng, &mut samples);
         to_actions(&samples, &mut actions);
         let o = env.step(&actions)?;
         rec.push(&env, &actions);
@@ -174,7 +202,7 @@ pub fn record_model(model: &str, scenario: &ScenarioArgs, seed: u64, steps: usiz
         }
     }
     let rec = rec.finish(&env);
-    rec.save(out).with_context(|| format!("writing {out}"))?;
+    crate::viewing::save_recording(&rec, out, html)?;
     println!(
         "recorded {} steps of {} ({model}) to {out}: score {:.2}, normalised {:.3}, max assembly {}",
         rec.frames.len() - 1,

@@ -137,3 +137,89 @@ fn bad_input_is_a_message_not_a_panic() {
     );
     assert!(!err.contains("panicked"));
 }
+
+#[test]
+fn record_replay_and_render_produce_viewable_files() {
+    let dir = std::env::temp_dir().join(format!("limbs-cli-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ep = dir.join("ep.json.gz");
+    let html = dir.join("direct.html");
+    let out = limbs(&[
+        "record",
+        "--scenario",
+        "locomotion-water-more",
+        "--policy",
+        "random",
+        "--steps",
+        "20",
+        "--out",
+        ep.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains("\"scenario\":\"locomotion-water-more\""));
+    assert!(page.contains("\"water\":true"));
+    assert!(page.contains("\"limbs\":12"));
+
+    let replay = dir.join("replay.html");
+    let out = limbs(&[
+        "replay",
+        ep.to_str().unwrap(),
+        "--out",
+        replay.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&replay).unwrap(),
+        page,
+        "same episode, same page"
+    );
+
+    let gif = dir.join("ep.gif");
+    let out = limbs(&[
+        "render",
+        ep.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--every",
+        "5",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&gif).unwrap();
+    assert!(bytes.starts_with(b"GIF89a"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("rendered 5 frame(s)"));
+
+    let bad = limbs(&[
+        "render",
+        ep.to_str().unwrap(),
+        "--out",
+        gif.to_str().unwrap(),
+        "--width",
+        "1",
+    ]);
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        msg.contains("`width`") && msg.contains("16 to 4096"),
+        "{msg}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -48,7 +48,12 @@ pub fn export_policy(policy: &Policy) -> Vec<NamedTensor> {
     out
 }
 
-fn replace<const D: usize>(p: &mut Param<Tensor<D>>, name: &str, tensors: &[NamedTensor], device: &Device) -> Result<(), PolicyError> {
+fn replace<const D: usize>(
+    p: &mut Param<Tensor<D>>,
+    name: &str,
+    tensors: &[NamedTensor],
+    device: &Device,
+) -> Result<(), PolicyError> {
     let t = tensors
         .iter()
         .find(|t| t.name == name)
@@ -62,16 +67,29 @@ fn replace<const D: usize>(p: &mut Param<Tensor<D>>, name: &str, tensors: &[Name
     }
     let shape: [usize; D] = t.shape.clone().try_into().expect("rank checked");
     let id = p.id;
-    let mut fresh = Param::from_tensor(Tensor::from_data(TensorData::new(t.data.clone(), shape), device));
+    let mut fresh = Param::from_tensor(Tensor::from_data(
+        TensorData::new(t.data.clone(), shape),
+        device,
+    ));
     fresh.id = id;
     *p = fresh;
     Ok(())
 }
 
-fn import_mlp(prefix: &str, mlp: &mut Mlp, tensors: &[NamedTensor], device: &Device) -> Result<(), PolicyError> {
+fn import_mlp(
+    prefix: &str,
+    mlp: &mut Mlp,
+    tensors: &[NamedTensor],
+    device: &Device,
+) -> Result<(), PolicyError> {
     for (k, l) in mlp.layers.iter_mut().enumerate() {
         let Linear { weight, bias } = l;
-        replace(weight, &format!("{prefix}.layers.{k}.weight"), tensors, device)?;
+        replace(
+            weight,
+            &format!("{prefix}.layers.{k}.weight"),
+            tensors,
+            device,
+        )?;
         if let Some(b) = bias {
             replace(b, &format!("{prefix}.layers.{k}.bias"), tensors, device)?;
         }
@@ -80,7 +98,11 @@ fn import_mlp(prefix: &str, mlp: &mut Mlp, tensors: &[NamedTensor], device: &Dev
 }
 
 /// Loads named tensors into `policy` (built with the same config), keeping parameter ids.
-pub fn import_policy(policy: &mut Policy, tensors: &[NamedTensor], device: &Device) -> Result<(), PolicyError> {
+pub fn import_policy(
+    policy: &mut Policy,
+    tensors: &[NamedTensor],
+    device: &Device,
+) -> Result<(), PolicyError> {
     import_mlp("main", &mut policy.main, tensors, device)?;
     if let Some(up) = policy.up.as_mut() {
         import_mlp("up", up, tensors, device)?;

@@ -23,7 +23,13 @@ fn softplus_f32(x: f32) -> f32 {
 
 /// Log-probability (`[rows, 1]`) of the stored actions under the outputs `out` (`[rows, 6]`):
 /// `torque` is `[rows, 3]`, `link` and `unlink` are `[rows, 1]` of 0/1.
-pub fn log_prob(out: Tensor<2>, log_std: Tensor<1>, torque: Tensor<2>, link: Tensor<2>, unlink: Tensor<2>) -> Tensor<2> {
+pub fn log_prob(
+    out: Tensor<2>,
+    log_std: Tensor<1>,
+    torque: Tensor<2>,
+    link: Tensor<2>,
+    unlink: Tensor<2>,
+) -> Tensor<2> {
     let mean = out.clone().narrow(1, 0, 3);
     let ls: Tensor<2> = log_std.unsqueeze();
     let z = (torque - mean) / ls.clone().exp();
@@ -35,7 +41,10 @@ pub fn log_prob(out: Tensor<2>, log_std: Tensor<1>, torque: Tensor<2>, link: Ten
 /// Entropy (`[rows, 1]`) of the action distribution.
 pub fn entropy(out: Tensor<2>, log_std: Tensor<1>) -> Tensor<2> {
     let rows = out.dims()[0];
-    let gauss = (log_std + (0.5 + HALF_LN_2PI)).sum().unsqueeze::<2>().repeat_dim(0, rows);
+    let gauss = (log_std + (0.5 + HALF_LN_2PI))
+        .sum()
+        .unsqueeze::<2>()
+        .repeat_dim(0, rows);
     let bern = |logit: Tensor<2>| {
         let p = burn::tensor::activation::sigmoid(logit.clone());
         softplus(logit.clone()) - p * logit
@@ -67,7 +76,13 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f32 {
 
 /// Samples actions from output rows (`rows × 6`, row-major); `deterministic` takes the mean
 /// torque and thresholds the link probabilities at 0.5.
-pub fn sample(out: &[f32], log_std: &[f32; 3], deterministic: bool, rng: &mut ChaCha8Rng, samples: &mut Vec<Sample>) {
+pub fn sample(
+    out: &[f32],
+    log_std: &[f32; 3],
+    deterministic: bool,
+    rng: &mut ChaCha8Rng,
+    samples: &mut Vec<Sample>,
+) {
     samples.clear();
     for row in out.chunks_exact(OUT_DIM) {
         let mut s = Sample {
@@ -77,14 +92,22 @@ pub fn sample(out: &[f32], log_std: &[f32; 3], deterministic: bool, rng: &mut Ch
         let mut lp = 0.0f32;
         for k in 0..3 {
             let sigma = log_std[k].exp();
-            let eps = if deterministic { 0.0 } else { standard_normal(rng) };
+            let eps = if deterministic {
+                0.0
+            } else {
+                standard_normal(rng)
+            };
             s.torque[k] = row[k] + sigma * eps;
             lp += -0.5 * eps * eps - log_std[k] - HALF_LN_2PI;
         }
         for (col, slot) in [(LINK, &mut s.link), (UNLINK, &mut s.unlink)] {
             let logit = row[col];
             let p = 1.0 / (1.0 + (-logit).exp());
-            *slot = if deterministic { p > 0.5 } else { rng.random::<f32>() < p };
+            *slot = if deterministic {
+                p > 0.5
+            } else {
+                rng.random::<f32>() < p
+            };
             let a = if *slot { 1.0 } else { 0.0 };
             lp += a * logit - softplus_f32(logit);
         }

@@ -111,7 +111,11 @@ impl PolicyConfig {
             return bad("policy.layers", self.layers.to_string(), "2..=16");
         }
         if !(1..=1024).contains(&self.message_dim) {
-            return bad("policy.message_dim", self.message_dim.to_string(), "1..=1024");
+            return bad(
+                "policy.message_dim",
+                self.message_dim.to_string(),
+                "1..=1024",
+            );
         }
         for (f, v) in [
             ("policy.init_log_std", self.init_log_std),
@@ -182,26 +186,44 @@ impl Init {
     }
 
     /// PyTorch's default `nn.Linear` initialisation, U(±1/√fan_in), times `gain(column)`.
-    fn linear(&mut self, fan_in: usize, fan_out: usize, gain: &dyn Fn(usize) -> f32, bias: Option<&[f32]>, device: &Device) -> Linear {
+    fn linear(
+        &mut self,
+        fan_in: usize,
+        fan_out: usize,
+        gain: &dyn Fn(usize) -> f32,
+        bias: Option<&[f32]>,
+        device: &Device,
+    ) -> Linear {
         let k = 1.0 / (fan_in as f32).sqrt();
         let w: Vec<f32> = (0..fan_in * fan_out)
             .map(|i| self.rng.random_range(-k..k) * gain(i % fan_out))
             .collect();
-        let mut b: Vec<f32> = (0..fan_out).map(|c| self.rng.random_range(-k..k) * gain(c)).collect();
+        let mut b: Vec<f32> = (0..fan_out)
+            .map(|c| self.rng.random_range(-k..k) * gain(c))
+            .collect();
         if let Some(fixed) = bias {
             for (dst, src) in b.iter_mut().zip(fixed) {
                 *dst = *src;
             }
         }
         Linear {
-            weight: self.param(Tensor::from_data(TensorData::new(w, [fan_in, fan_out]), device)),
+            weight: self.param(Tensor::from_data(
+                TensorData::new(w, [fan_in, fan_out]),
+                device,
+            )),
             bias: Some(self.param(Tensor::from_data(TensorData::new(b, [fan_out]), device))),
         }
     }
 
     /// An MLP whose last layer's first `head_cols` columns (actions and values) start 10x
     /// smaller, so that the initial policy is near its biases; message columns keep gain 1.
-    fn mlp(&mut self, dims: &[usize], head_cols: usize, out_bias: Option<&[f32]>, device: &Device) -> Mlp {
+    fn mlp(
+        &mut self,
+        dims: &[usize],
+        head_cols: usize,
+        out_bias: Option<&[f32]>,
+        device: &Device,
+    ) -> Mlp {
         let n = dims.len() - 1;
         let head = move |c: usize| if c < head_cols { 0.1 } else { 1.0 };
         let one = |_: usize| 1.0;
@@ -210,7 +232,13 @@ impl Init {
                 .map(|k| {
                     let last = k == n - 1;
                     let gain: &dyn Fn(usize) -> f32 = if last { &head } else { &one };
-                    self.linear(dims[k], dims[k + 1], gain, if last { out_bias } else { None }, device)
+                    self.linear(
+                        dims[k],
+                        dims[k + 1],
+                        gain,
+                        if last { out_bias } else { None },
+                        device,
+                    )
                 })
                 .collect(),
         }
@@ -220,7 +248,13 @@ impl Init {
 impl Policy {
     /// A freshly initialised policy for limbs with `obs_dim` observations; `num_limbs` is
     /// the fixed limb count of a monolithic policy (ignored by the DGN variants).
-    pub fn new(cfg: &PolicyConfig, obs_dim: usize, num_limbs: usize, seed: u64, device: &Device) -> Result<Self, PolicyError> {
+    pub fn new(
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        num_limbs: usize,
+        seed: u64,
+        device: &Device,
+    ) -> Result<Self, PolicyError> {
         cfg.validate()?;
         let mut init = Init {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -237,7 +271,14 @@ impl Policy {
         let head_bias = |rows: usize| {
             let mut b = Vec::with_capacity(rows * OUT_DIM);
             for _ in 0..rows {
-                b.extend([0.0, 0.0, 0.0, cfg.init_link_logit, cfg.init_unlink_logit, 0.0]);
+                b.extend([
+                    0.0,
+                    0.0,
+                    0.0,
+                    cfg.init_link_logit,
+                    cfg.init_unlink_logit,
+                    0.0,
+                ]);
             }
             b
         };
@@ -251,21 +292,48 @@ impl Policy {
                     });
                 }
                 let bias = head_bias(num_limbs);
-                (init.mlp(&hidden(obs_dim * num_limbs, OUT_DIM * num_limbs), OUT_DIM * num_limbs, Some(&bias), device), None)
+                (
+                    init.mlp(
+                        &hidden(obs_dim * num_limbs, OUT_DIM * num_limbs),
+                        OUT_DIM * num_limbs,
+                        Some(&bias),
+                        device,
+                    ),
+                    None,
+                )
             }
             PolicyKind::DgnBoth => {
                 let up = init.mlp(&hidden(obs_dim + m, m), 0, None, device);
                 let mut bias = head_bias(1);
                 bias.extend(std::iter::repeat_n(0.0, m));
-                (init.mlp(&hidden(obs_dim + 2 * m, OUT_DIM + m), OUT_DIM, Some(&bias), device), Some(up))
+                (
+                    init.mlp(
+                        &hidden(obs_dim + 2 * m, OUT_DIM + m),
+                        OUT_DIM,
+                        Some(&bias),
+                        device,
+                    ),
+                    Some(up),
+                )
             }
             _ => {
                 let mut bias = head_bias(1);
                 bias.extend(std::iter::repeat_n(0.0, m));
-                (init.mlp(&hidden(obs_dim + m, OUT_DIM + m), OUT_DIM, Some(&bias), device), None)
+                (
+                    init.mlp(
+                        &hidden(obs_dim + m, OUT_DIM + m),
+                        OUT_DIM,
+                        Some(&bias),
+                        device,
+                    ),
+                    None,
+                )
             }
         };
-        let log_std = init.param(Tensor::from_data(TensorData::new(vec![cfg.init_log_std; 3], [3]), device));
+        let log_std = init.param(Tensor::from_data(
+            TensorData::new(vec![cfg.init_log_std; 3], [3]),
+            device,
+        ));
         Ok(Self {
             main,
             up,
@@ -313,7 +381,9 @@ impl Policy {
             }
             PolicyKind::DgnNoMsg => {
                 let zeros = Tensor::zeros([rows, m], &device);
-                self.main.forward(Tensor::cat(vec![obs, zeros], 1)).narrow(1, 0, OUT_DIM)
+                self.main
+                    .forward(Tensor::cat(vec![obs, zeros], 1))
+                    .narrow(1, 0, OUT_DIM)
             }
             PolicyKind::Dgn => {
                 let levels = plan.levels.len();
@@ -327,12 +397,14 @@ impl Policy {
                     let y = self.main.forward(Tensor::cat(vec![x, msg_in], 1));
                     if d > 0 {
                         let msg = y.clone().narrow(1, OUT_DIM, m);
-                        incoming = Some(Tensor::zeros([plan.sizes[d - 1], m], &device).select_assign(
-                            0,
-                            plan.parent_pos[d].clone(),
-                            msg,
-                            IndexingUpdateOp::Add,
-                        ));
+                        incoming = Some(
+                            Tensor::zeros([plan.sizes[d - 1], m], &device).select_assign(
+                                0,
+                                plan.parent_pos[d].clone(),
+                                msg,
+                                IndexingUpdateOp::Add,
+                            ),
+                        );
                     }
                     outs[d] = Some(y.narrow(1, 0, OUT_DIM));
                 }
@@ -342,7 +414,7 @@ impl Policy {
                 let levels = plan.levels.len();
                 let mut outs: Vec<Option<Tensor<2>>> = vec![None; levels];
                 let mut from_parent: Option<Tensor<2>> = None;
-                for d in 0..levels {
+                for (d, out) in outs.iter_mut().enumerate() {
                     let x = obs.clone().select(0, plan.levels[d].clone());
                     let msg_in = match from_parent.take() {
                         Some(parent_msgs) => parent_msgs.select(0, plan.parent_pos[d].clone()),
@@ -350,7 +422,7 @@ impl Policy {
                     };
                     let y = self.main.forward(Tensor::cat(vec![x, msg_in], 1));
                     from_parent = Some(y.clone().narrow(1, OUT_DIM, m));
-                    outs[d] = Some(y.narrow(1, 0, OUT_DIM));
+                    *out = Some(y.narrow(1, 0, OUT_DIM));
                 }
                 restore_order(outs, plan)
             }
@@ -368,17 +440,19 @@ impl Policy {
                     child_sums[d] = Some(msg_in.clone());
                     if d > 0 {
                         let msg = up_net.forward(Tensor::cat(vec![x, msg_in], 1));
-                        incoming = Some(Tensor::zeros([plan.sizes[d - 1], m], &device).select_assign(
-                            0,
-                            plan.parent_pos[d].clone(),
-                            msg,
-                            IndexingUpdateOp::Add,
-                        ));
+                        incoming = Some(
+                            Tensor::zeros([plan.sizes[d - 1], m], &device).select_assign(
+                                0,
+                                plan.parent_pos[d].clone(),
+                                msg,
+                                IndexingUpdateOp::Add,
+                            ),
+                        );
                     }
                 }
                 let mut outs: Vec<Option<Tensor<2>>> = vec![None; levels];
                 let mut from_parent: Option<Tensor<2>> = None;
-                for d in 0..levels {
+                for (d, out) in outs.iter_mut().enumerate() {
                     let x = obs.clone().select(0, plan.levels[d].clone());
                     let down = match from_parent.take() {
                         Some(p) => p.select(0, plan.parent_pos[d].clone()),
@@ -387,7 +461,7 @@ impl Policy {
                     let up = child_sums[d].take().expect("filled in the first pass");
                     let y = self.main.forward(Tensor::cat(vec![x, up, down], 1));
                     from_parent = Some(y.clone().narrow(1, OUT_DIM, m));
-                    outs[d] = Some(y.narrow(1, 0, OUT_DIM));
+                    *out = Some(y.narrow(1, 0, OUT_DIM));
                 }
                 restore_order(outs, plan)
             }
@@ -396,6 +470,9 @@ impl Policy {
 }
 
 fn restore_order(outs: Vec<Option<Tensor<2>>>, plan: &DevicePlan) -> Tensor<2> {
-    let all: Vec<Tensor<2>> = outs.into_iter().map(|o| o.expect("every level evaluated")).collect();
+    let all: Vec<Tensor<2>> = outs
+        .into_iter()
+        .map(|o| o.expect("every level evaluated"))
+        .collect();
     Tensor::cat(all, 0).select(0, plan.inverse.clone())
 }

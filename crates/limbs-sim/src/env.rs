@@ -165,8 +165,13 @@ impl Env {
         if self.cfg.episode.morphology == Morphology::Chain {
             let half = 0.5 * self.cfg.limb.length;
             for k in 1..n {
-                let dock =
-                    physics::create_dock(&mut self.world, self.bodies[k - 1], self.bodies[k], half, true);
+                let dock = physics::create_dock(
+                    &mut self.world,
+                    self.bodies[k - 1],
+                    self.bodies[k],
+                    half,
+                    true,
+                );
                 self.docks[k] = Some(dock);
                 self.graph.link(k - 1, k);
             }
@@ -269,7 +274,8 @@ impl Env {
             let Some((j, _)) = self.nearest_linkable(i, range) else {
                 continue;
             };
-            let dock = physics::create_dock(&mut self.world, self.bodies[i], self.bodies[j], half, false);
+            let dock =
+                physics::create_dock(&mut self.world, self.bodies[i], self.bodies[j], half, false);
             self.docks[j] = Some(dock);
             for &sibling in self.graph.children(i) {
                 let h = physics::insert_sibling_guard(

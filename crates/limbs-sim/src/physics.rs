@@ -140,7 +140,13 @@ fn ball_joint(half_length: f32) -> SphericalJointBuilder {
 
 /// Starts a dock of `child`'s child end on `parent`'s parent end: locked at once when
 /// `locked` (pre-built chains, whose ends already coincide), else pulling.
-pub fn create_dock(world: &mut PhysicsWorld, parent: RigidBodyHandle, child: RigidBodyHandle, half_length: f32, locked: bool) -> Dock {
+pub fn create_dock(
+    world: &mut PhysicsWorld,
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    half_length: f32,
+    locked: bool,
+) -> Dock {
     let joint = if locked {
         world.insert_impulse_joint(parent, child, ball_joint(half_length))
     } else {
@@ -169,12 +175,16 @@ pub fn pull_dock(
     }
     let (pt, pv) = {
         let b = &world.bodies[parent];
-        let p = b.position().transform_point(Vector::new(0.0, 0.0, half_length));
+        let p = b
+            .position()
+            .transform_point(Vector::new(0.0, 0.0, half_length));
         (p, b.velocity_at_point(p))
     };
     let (ct, cv) = {
         let b = &world.bodies[child];
-        let p = b.position().transform_point(Vector::new(0.0, 0.0, -half_length));
+        let p = b
+            .position()
+            .transform_point(Vector::new(0.0, 0.0, -half_length));
         (p, b.velocity_at_point(p))
     };
     let gap = pt - ct;

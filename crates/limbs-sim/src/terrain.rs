@@ -387,7 +387,11 @@ pub struct GroundBox {
 
 /// Four frictionless walls of thickness `t` just outside the rectangle `[x0, x1] × [y0, y1]`.
 fn walls(x0: f32, x1: f32, y0: f32, y1: f32, z0: f32, z1: f32, t: f32) -> [GroundBox; 4] {
-    let b = |min: [f32; 3], max: [f32; 3]| GroundBox { min, max, wall: true };
+    let b = |min: [f32; 3], max: [f32; 3]| GroundBox {
+        min,
+        max,
+        wall: true,
+    };
     [
         b([x0 - t, y0 - t, z0], [x0, y1 + t, z1]),
         b([x1, y0 - t, z0], [x1 + t, y1 + t, z1]),

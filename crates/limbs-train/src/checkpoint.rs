@@ -46,14 +46,37 @@ fn f64_bytes(v: &[f64]) -> Vec<u8> {
 }
 
 /// Writes a checkpoint atomically.
-pub fn save(path: &Path, policy: &Policy, optim: Option<&ModuleOptimizer>, obs_rms: &RunningMeanStd, meta: &CheckpointMeta) -> Result<(), TrainError> {
+pub fn save(
+    path: &Path,
+    policy: &Policy,
+    optim: Option<&ModuleOptimizer>,
+    obs_rms: &RunningMeanStd,
+    meta: &CheckpointMeta,
+) -> Result<(), TrainError> {
     let tensors = export_policy(policy);
     let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
         .iter()
-        .map(|t| (format!("policy.{}", t.name), Dtype::F32, t.shape.clone(), f32_bytes(&t.data)))
+        .map(|t| {
+            (
+                format!("policy.{}", t.name),
+                Dtype::F32,
+                t.shape.clone(),
+                f32_bytes(&t.data),
+            )
+        })
         .collect();
-    owned.push(("obs_rms.mean".into(), Dtype::F64, vec![obs_rms.mean.len()], f64_bytes(&obs_rms.mean)));
-    owned.push(("obs_rms.var".into(), Dtype::F64, vec![obs_rms.var.len()], f64_bytes(&obs_rms.var)));
+    owned.push((
+        "obs_rms.mean".into(),
+        Dtype::F64,
+        vec![obs_rms.mean.len()],
+        f64_bytes(&obs_rms.mean),
+    ));
+    owned.push((
+        "obs_rms.var".into(),
+        Dtype::F64,
+        vec![obs_rms.var.len()],
+        f64_bytes(&obs_rms.var),
+    ));
     if let Some(o) = optim {
         let bytes = o.into_bytes().map_err(|e| TrainError::Checkpoint {
             path: path.display().to_string(),
@@ -64,10 +87,18 @@ pub fn save(path: &Path, policy: &Policy, optim: Option<&ModuleOptimizer>, obs_r
     }
     let views: Vec<(String, TensorView)> = owned
         .iter()
-        .map(|(n, d, s, b)| (n.clone(), TensorView::new(*d, s.clone(), b).expect("consistent view")))
+        .map(|(n, d, s, b)| {
+            (
+                n.clone(),
+                TensorView::new(*d, s.clone(), b).expect("consistent view"),
+            )
+        })
         .collect();
     let mut info = HashMap::new();
-    info.insert("limbs".to_string(), serde_json::to_string(meta).expect("serialisable"));
+    info.insert(
+        "limbs".to_string(),
+        serde_json::to_string(meta).expect("serialisable"),
+    );
     let bytes = safetensors::serialize(views, Some(info)).map_err(|e| TrainError::Checkpoint {
         path: path.display().to_string(),
         message: e.to_string(),
@@ -109,7 +140,11 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     for name in st.names() {
         if let Some(short) = name.strip_prefix("policy.") {
             let t = st.tensor(name).map_err(|e| err(e.to_string()))?;
-            let data = t.data().chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+            let data = t
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                .collect();
             named.push(NamedTensor {
                 name: short.to_string(),
                 shape: t.shape().to_vec(),
@@ -119,7 +154,10 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     }
     let f64s = |name: &str| -> Result<Vec<f64>, TrainError> {
         let t = st.tensor(name).map_err(|e| err(e.to_string()))?;
-        Ok(t.data().chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect())
+        Ok(t.data()
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect())
     };
     let obs_rms = RunningMeanStd {
         mean: f64s("obs_rms.mean")?,
@@ -130,7 +168,13 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
         .with_overrides(&meta.config.env.overrides)?
         .episode
         .num_limbs;
-    let mut policy = Policy::new(&meta.config.policy, limbs_sim::OBS_DIM, num_limbs, meta.config.seed, device)?;
+    let mut policy = Policy::new(
+        &meta.config.policy,
+        limbs_sim::OBS_DIM,
+        num_limbs,
+        meta.config.seed,
+        device,
+    )?;
     import_policy(&mut policy, &named, device)?;
     let optimizer = st.tensor("optimizer").ok().map(|t| t.data().to_vec());
     Ok(Loaded {
@@ -142,9 +186,15 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
 }
 
 /// Restores optimiser state saved by [`save`].
-pub fn restore_optimizer(optim: ModuleOptimizer, bytes: Vec<u8>, path: &Path) -> Result<ModuleOptimizer, TrainError> {
-    optim.from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes)).map_err(|e| TrainError::Checkpoint {
-        path: path.display().to_string(),
-        message: format!("optimiser state: {e:?}"),
-    })
+pub fn restore_optimizer(
+    optim: ModuleOptimizer,
+    bytes: Vec<u8>,
+    path: &Path,
+) -> Result<ModuleOptimizer, TrainError> {
+    optim
+        .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
+        .map_err(|e| TrainError::Checkpoint {
+            path: path.display().to_string(),
+            message: format!("optimiser state: {e:?}"),
+        })
 }

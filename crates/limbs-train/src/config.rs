@@ -195,7 +195,11 @@ impl TrainConfig {
                 return Err(bad(f, v, "a number in [0, 1]"));
             }
         }
-        for (f, v) in [("ppo.ent_coef", p.ent_coef), ("ppo.vf_coef", p.vf_coef), ("ppo.clip", p.clip)] {
+        for (f, v) in [
+            ("ppo.ent_coef", p.ent_coef),
+            ("ppo.vf_coef", p.vf_coef),
+            ("ppo.clip", p.clip),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(bad(f, v, "a finite number >= 0"));
             }
@@ -205,10 +209,18 @@ impl TrainConfig {
         }
         let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
         if self.env.num_envs == 0 || steps_per_env == 0 {
-            return Err(bad("env.num_envs", self.env.num_envs, "an integer in 1..=ppo.steps_per_update"));
+            return Err(bad(
+                "env.num_envs",
+                self.env.num_envs,
+                "an integer in 1..=ppo.steps_per_update",
+            ));
         }
         if p.minibatches == 0 || p.minibatches > steps_per_env * self.env.num_envs {
-            return Err(bad("ppo.minibatches", p.minibatches, "an integer in 1..=ppo.steps_per_update"));
+            return Err(bad(
+                "ppo.minibatches",
+                p.minibatches,
+                "an integer in 1..=ppo.steps_per_update",
+            ));
         }
         if !(p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0) {
             return Err(bad("ppo.max_grad_norm", p.max_grad_norm, "a number > 0"));
@@ -217,10 +229,18 @@ impl TrainConfig {
             return Err(bad("env.threads", 0, "an integer >= 1"));
         }
         if self.total_steps < p.steps_per_update {
-            return Err(bad("total_steps", self.total_steps, "at least ppo.steps_per_update"));
+            return Err(bad(
+                "total_steps",
+                self.total_steps,
+                "at least ppo.steps_per_update",
+            ));
         }
         if self.eval.episodes == 0 || self.eval.steps == 0 {
-            return Err(bad("eval.episodes", self.eval.episodes, "episodes and steps >= 1"));
+            return Err(bad(
+                "eval.episodes",
+                self.eval.episodes,
+                "episodes and steps >= 1",
+            ));
         }
         self.policy.validate().map_err(TrainError::from)?;
         Ok(())
@@ -245,15 +265,19 @@ impl TrainConfig {
                 message: "expected KEY=VALUE".into(),
             })?;
             let value = limbs_sim::config::parse_toml_literal(raw.trim());
-            limbs_sim::config::set_dotted(&mut doc, key.trim(), value).map_err(|message| TrainError::Override {
-                key: key.trim().into(),
-                message,
+            limbs_sim::config::set_dotted(&mut doc, key.trim(), value).map_err(|message| {
+                TrainError::Override {
+                    key: key.trim().into(),
+                    message,
+                }
             })?;
         }
-        let cfg: TrainConfig = doc.try_into().map_err(|e: toml::de::Error| TrainError::Override {
-            key: overrides.join(" "),
-            message: e.to_string(),
-        })?;
+        let cfg: TrainConfig =
+            doc.try_into()
+                .map_err(|e: toml::de::Error| TrainError::Override {
+                    key: overrides.join(" "),
+                    message: e.to_string(),
+                })?;
         cfg.validate()?;
         Ok(cfg)
     }

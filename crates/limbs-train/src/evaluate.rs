@@ -29,20 +29,39 @@ pub struct EvalResult {
 pub fn mean_std(xs: &[f64]) -> (f64, f64) {
     let n = xs.len().max(1) as f64;
     let m = xs.iter().sum::<f64>() / n;
-    (m, (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt())
+    (
+        m,
+        (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt(),
+    )
 }
 
-/// Runs `episodes` episodes of `steps` steps of `env_cfg` with `policy`, seeded by `seed`.
+/// What an evaluation runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EvalSpec {
+    /// Number of episodes (stepped together).
+    pub episodes: usize,
+    /// Steps per episode (the paper's test length is 1200).
+    pub steps: usize,
+    /// Seed of the first episode's arena; also seeds the action sampling.
+    pub seed: u64,
+    /// Act with mean torques and thresholded link decisions instead of sampling.
+    pub deterministic: bool,
+}
+
+/// Runs `spec.episodes` episodes of `spec.steps` steps of `env_cfg` with `policy`.
 pub fn evaluate(
     policy: &Policy,
     obs_rms: &RunningMeanStd,
     env_cfg: &EnvConfig,
-    episodes: usize,
-    steps: usize,
-    seed: u64,
-    deterministic: bool,
+    spec: EvalSpec,
     device: &Device,
 ) -> Result<EvalResult, TrainError> {
+    let EvalSpec {
+        episodes,
+        steps,
+        seed,
+        deterministic,
+    } = spec;
     let mut cfg = env_cfg.clone();
     cfg.episode.max_steps = steps;
     let n = cfg.episode.num_limbs;
@@ -86,8 +105,12 @@ pub fn evaluate(
             }
             done[f.env] = true;
             result.scores.push(f.stats.score);
-            result.normalized.push(f.stats.normalized_score(cfg.task, cfg.limb.length));
-            result.assembly_sizes.push(f.stats.mean_assembly_size as f64);
+            result
+                .normalized
+                .push(f.stats.normalized_score(cfg.task, cfg.limb.length));
+            result
+                .assembly_sizes
+                .push(f.stats.mean_assembly_size as f64);
             result.unstable += f.stats.unstable as usize;
         }
         if done.iter().all(|&d| d) {

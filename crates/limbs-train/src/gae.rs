@@ -75,16 +75,41 @@ mod tests {
         // by the collector; step 1 starts a new episode whose value (100) must not leak back.
         let gamma = 0.9;
         let r0 = 1.0 + gamma * 3.0;
-        let a = gae(&[r0 as f32, 0.0], &[2.0, 100.0], &[true, false], &[0.0], gamma, 0.95);
-        assert!((a.advantages[0] - (r0 - 2.0) as f32).abs() < 1e-5, "{:?}", a.advantages);
+        let a = gae(
+            &[r0 as f32, 0.0],
+            &[2.0, 100.0],
+            &[true, false],
+            &[0.0],
+            gamma,
+            0.95,
+        );
+        assert!(
+            (a.advantages[0] - (r0 - 2.0) as f32).abs() < 1e-5,
+            "{:?}",
+            a.advantages
+        );
         // A terminated step (no bootstrap at all).
-        let a = gae(&[1.0, 0.0], &[2.0, 100.0], &[true, false], &[0.0], gamma, 0.95);
+        let a = gae(
+            &[1.0, 0.0],
+            &[2.0, 100.0],
+            &[true, false],
+            &[0.0],
+            gamma,
+            0.95,
+        );
         assert!((a.advantages[0] - (1.0 - 2.0)).abs() < 1e-6);
     }
 
     #[test]
     fn streams_are_independent() {
-        let a = gae(&[1.0, 0.0, 1.0, 0.0], &[0.0; 4], &[false; 4], &[0.0, 10.0], 1.0, 1.0);
+        let a = gae(
+            &[1.0, 0.0, 1.0, 0.0],
+            &[0.0; 4],
+            &[false; 4],
+            &[0.0, 10.0],
+            1.0,
+            1.0,
+        );
         assert_eq!(a.advantages, vec![2.0, 10.0, 1.0, 10.0]);
     }
 }

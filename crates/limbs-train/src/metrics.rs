@@ -75,10 +75,17 @@ impl Log {
     pub fn open(dir: &Path, stem: &str) -> Result<Self, TrainError> {
         let open = |ext: &str| {
             let p = dir.join(format!("{stem}.{ext}"));
-            OpenOptions::new().create(true).append(true).open(&p).map_err(|e| io_err(&p, e))
+            OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(&p)
+                .map_err(|e| io_err(&p, e))
         };
         let csv_path = dir.join(format!("{stem}.csv"));
-        let wrote_header = csv_path.exists() && std::fs::metadata(&csv_path).map(|m| m.len() > 0).unwrap_or(false);
+        let wrote_header = csv_path.exists()
+            && std::fs::metadata(&csv_path)
+                .map(|m| m.len() > 0)
+                .unwrap_or(false);
         Ok(Self {
             jsonl: open("jsonl")?,
             csv: open("csv")?,

@@ -48,7 +48,9 @@ impl RunningMeanStd {
         let total = self.count + n as f64;
         for k in 0..dim {
             let delta = bmean[k] - self.mean[k];
-            let m2 = self.var[k] * self.count + bvar[k] * n as f64 + delta * delta * self.count * n as f64 / total;
+            let m2 = self.var[k] * self.count
+                + bvar[k] * n as f64
+                + delta * delta * self.count * n as f64 / total;
             self.mean[k] += delta * n as f64 / total;
             self.var[k] = m2 / total;
         }
@@ -60,7 +62,11 @@ impl RunningMeanStd {
         let dim = self.mean.len();
         out.clear();
         out.reserve(batch.len());
-        let inv: Vec<f32> = self.var.iter().map(|v| (1.0 / (v + 1e-8).sqrt()) as f32).collect();
+        let inv: Vec<f32> = self
+            .var
+            .iter()
+            .map(|v| (1.0 / (v + 1e-8).sqrt()) as f32)
+            .collect();
         let mean: Vec<f32> = self.mean.iter().map(|&m| m as f32).collect();
         for row in batch.chunks_exact(dim) {
             for k in 0..dim {
@@ -116,12 +122,17 @@ mod tests {
     #[test]
     fn running_stats_match_the_batch_stats() {
         let mut r = RunningMeanStd::new(2);
-        let data: Vec<f32> = (0..1000).map(|i| (i % 7) as f32 + if i % 2 == 0 { 0.0 } else { 10.0 }).collect();
+        let data: Vec<f32> = (0..1000)
+            .map(|i| (i % 7) as f32 + if i % 2 == 0 { 0.0 } else { 10.0 })
+            .collect();
         r.update(&data[..500]);
         r.update(&data[500..]);
         let col0: Vec<f64> = data.iter().step_by(2).map(|&x| x as f64).collect();
         let m = col0.iter().sum::<f64>() / col0.len() as f64;
         let v = col0.iter().map(|x| (x - m).powi(2)).sum::<f64>() / col0.len() as f64;
-        assert!((r.mean[0] - m).abs() < 1e-3 && (r.var[0] - v).abs() < 1e-2, "{r:?} vs {m} {v}");
+        assert!(
+            (r.mean[0] - m).abs() < 1e-3 && (r.var[0] - v).abs() < 1e-2,
+            "{r:?} vs {m} {v}"
+        );
     }
 }

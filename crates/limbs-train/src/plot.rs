@@ -24,27 +24,43 @@ fn plot_err(e: impl std::fmt::Display) -> TrainError {
     }
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, title: &str, updates: &[UpdateRow], evals: &[EvalRow]) -> Result<(), TrainError>
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    updates: &[UpdateRow],
+    evals: &[EvalRow],
+) -> Result<(), TrainError>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(plot_err)?;
     let train: Vec<(f64, f64)> = updates
         .iter()
-        .filter_map(|r| r.episodic_normalized_score.map(|s| (r.global_step as f64, s)))
+        .filter_map(|r| {
+            r.episodic_normalized_score
+                .map(|s| (r.global_step as f64, s))
+        })
         .collect();
     let eval: Vec<(f64, f64, f64)> = evals
         .iter()
         .map(|r| (r.global_step as f64, r.normalized_mean, r.normalized_std))
         .collect();
-    let x_max = updates.last().map(|r| r.global_step as f64).unwrap_or(1.0).max(1.0);
+    let x_max = updates
+        .last()
+        .map(|r| r.global_step as f64)
+        .unwrap_or(1.0)
+        .max(1.0);
     let y_max = train
         .iter()
         .map(|p| p.1)
         .chain(eval.iter().map(|p| p.1 + p.2))
         .fold(0.1f64, f64::max)
         * 1.1;
-    let y_min = train.iter().map(|p| p.1).chain(eval.iter().map(|p| p.1 - p.2)).fold(0.0f64, f64::min);
+    let y_min = train
+        .iter()
+        .map(|p| p.1)
+        .chain(eval.iter().map(|p| p.1 - p.2))
+        .fold(0.0f64, f64::min);
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 22))
         .margin(12)
@@ -73,7 +89,10 @@ where
             .draw_series(std::iter::once(Polygon::new(band, RED.mix(0.15))))
             .map_err(plot_err)?;
         chart
-            .draw_series(LineSeries::new(eval.iter().map(|p| (p.0, p.1)), RED.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                eval.iter().map(|p| (p.0, p.1)),
+                RED.stroke_width(2),
+            ))
             .map_err(plot_err)?
             .label("evaluation (mean ± std)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
@@ -90,11 +109,26 @@ where
 }
 
 /// Writes `<dir>/curves.png` and `<dir>/curves.svg`.
-pub fn curves(dir: &Path, title: &str, updates: &[UpdateRow], evals: &[EvalRow]) -> Result<(), TrainError> {
+pub fn curves(
+    dir: &Path,
+    title: &str,
+    updates: &[UpdateRow],
+    evals: &[EvalRow],
+) -> Result<(), TrainError> {
     register_font();
     let png = dir.join("curves.png");
-    draw(BitMapBackend::new(&png, (900, 540)).into_drawing_area(), title, updates, evals)?;
+    draw(
+        BitMapBackend::new(&png, (900, 540)).into_drawing_area(),
+        title,
+        updates,
+        evals,
+    )?;
     let svg = dir.join("curves.svg");
-    draw(SVGBackend::new(&svg, (900, 540)).into_drawing_area(), title, updates, evals)?;
+    draw(
+        SVGBackend::new(&svg, (900, 540)).into_drawing_area(),
+        title,
+        updates,
+        evals,
+    )?;
     Ok(())
 }

@@ -66,28 +66,57 @@ pub fn update(
     let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
     let rows = e * n;
     // Advantages and returns per limb row.
-    let per_limb = gae(&ro.reward, &ro.value, &ro.reset, &ro.last_value, cfg.gamma, cfg.gae_lambda);
+    let per_limb = gae(
+        &ro.reward,
+        &ro.value,
+        &ro.reset,
+        &ro.last_value,
+        cfg.gamma,
+        cfg.gae_lambda,
+    );
     let mut adv = match cfg.advantages {
         AdvantageMode::PerLimb => per_limb.advantages.clone(),
         AdvantageMode::Joint => {
             // One stream per environment: summed rewards and values.
-            let sum = |v: &[f32]| -> Vec<f32> { v.chunks_exact(n).map(|c| c.iter().sum()).collect() };
+            let sum =
+                |v: &[f32]| -> Vec<f32> { v.chunks_exact(n).map(|c| c.iter().sum()).collect() };
             let reset_env: Vec<bool> = ro.reset.chunks_exact(n).map(|c| c[0]).collect();
-            let joint = gae(&sum(&ro.reward), &sum(&ro.value), &reset_env, &sum(&ro.last_value), cfg.gamma, cfg.gae_lambda);
-            joint.advantages.iter().flat_map(|&a| std::iter::repeat_n(a, n)).collect()
+            let joint = gae(
+                &sum(&ro.reward),
+                &sum(&ro.value),
+                &reset_env,
+                &sum(&ro.last_value),
+                cfg.gamma,
+                cfg.gae_lambda,
+            );
+            joint
+                .advantages
+                .iter()
+                .flat_map(|&a| std::iter::repeat_n(a, n))
+                .collect()
         }
     };
     if cfg.normalize_advantages {
         let m = adv.iter().map(|&a| a as f64).sum::<f64>() / adv.len() as f64;
-        let s = (adv.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / adv.len() as f64).sqrt();
-        adv.iter_mut().for_each(|a| *a = ((*a as f64 - m) / (s + 1e-8)) as f32);
+        let s =
+            (adv.iter().map(|&a| (a as f64 - m).powi(2)).sum::<f64>() / adv.len() as f64).sqrt();
+        adv.iter_mut()
+            .for_each(|a| *a = ((*a as f64 - m) / (s + 1e-8)) as f32);
     }
     let returns = &per_limb.returns;
     let explained_variance = {
         let m = returns.iter().map(|&r| r as f64).sum::<f64>() / returns.len() as f64;
         let var_r = returns.iter().map(|&r| (r as f64 - m).powi(2)).sum::<f64>();
-        let var_e = returns.iter().zip(&ro.value).map(|(&r, &v)| (r as f64 - v as f64).powi(2)).sum::<f64>();
-        if var_r > 0.0 { 1.0 - var_e / var_r } else { f64::NAN }
+        let var_e = returns
+            .iter()
+            .zip(&ro.value)
+            .map(|(&r, &v)| (r as f64 - v as f64).powi(2))
+            .sum::<f64>();
+        if var_r > 0.0 {
+            1.0 - var_e / var_r
+        } else {
+            f64::NAN
+        }
     };
 
     let steps_total = t_steps * e; // environment steps in the rollout
@@ -105,8 +134,17 @@ pub fn update(
             let mb_rows = g * n;
             let mut obs = Vec::with_capacity(mb_rows * OBS_DIM);
             let mut parents = Vec::with_capacity(mb_rows);
-            let (mut torque, mut link, mut unlink) = (Vec::with_capacity(mb_rows * 3), Vec::with_capacity(mb_rows), Vec::with_capacity(mb_rows));
-            let (mut old_lp, mut old_v, mut a, mut ret) = (Vec::with_capacity(mb_rows), Vec::with_capacity(mb_rows), Vec::with_capacity(mb_rows), Vec::with_capacity(mb_rows));
+            let (mut torque, mut link, mut unlink) = (
+                Vec::with_capacity(mb_rows * 3),
+                Vec::with_capacity(mb_rows),
+                Vec::with_capacity(mb_rows),
+            );
+            let (mut old_lp, mut old_v, mut a, mut ret) = (
+                Vec::with_capacity(mb_rows),
+                Vec::with_capacity(mb_rows),
+                Vec::with_capacity(mb_rows),
+                Vec::with_capacity(mb_rows),
+            );
             for (j, &s) in chunk.iter().enumerate() {
                 // Environment step s = t·E + env; its rows are contiguous in the rollout.
                 let r0 = s * n;
@@ -157,7 +195,8 @@ pub fn update(
                 v_err.mean() * 0.5
             };
             let ent = entropy(out, policy.log_std.val()).mean();
-            let loss = policy_loss.clone() + value_loss.clone() * cfg.vf_coef - ent.clone() * cfg.ent_coef;
+            let loss =
+                policy_loss.clone() + value_loss.clone() * cfg.vf_coef - ent.clone() * cfg.ent_coef;
             // Diagnostics (no gradient).
             let ratio_d = ratio.detach();
             let approx_kl = ((ratio_d.clone() - 1.0) - log_ratio.detach()).mean();

@@ -51,12 +51,24 @@ pub struct Rollout {
 
 /// Evaluates `policy` on normalised observations of whole environments (`rows × OBS_DIM`)
 /// with env-local parent arrays of `limbs` each; returns `rows × OUT_DIM`.
-pub fn forward_rows(policy: &Policy, obs: &[f32], parents: &[i32], limbs: usize, device: &Device) -> Vec<f32> {
+pub fn forward_rows(
+    policy: &Policy,
+    obs: &[f32],
+    parents: &[i32],
+    limbs: usize,
+    device: &Device,
+) -> Vec<f32> {
     let rows = parents.len();
     let global: Vec<i32> = parents
         .iter()
         .enumerate()
-        .map(|(r, &p)| if p < 0 { -1 } else { (r / limbs * limbs) as i32 + p })
+        .map(|(r, &p)| {
+            if p < 0 {
+                -1
+            } else {
+                (r / limbs * limbs) as i32 + p
+            }
+        })
         .collect();
     let plan = LevelPlan::from_parents(&global).to_device(device);
     let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, OBS_DIM]), device);
@@ -69,7 +81,12 @@ pub fn forward_rows(policy: &Policy, obs: &[f32], parents: &[i32], limbs: usize,
 
 /// The torque log-std of a policy, on the CPU.
 pub fn log_std_of(policy: &Policy) -> [f32; 3] {
-    let v = policy.log_std.val().into_data().try_to_vec::<f32>().expect("f32");
+    let v = policy
+        .log_std
+        .val()
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32");
     [v[0], v[1], v[2]]
 }
 
@@ -105,7 +122,14 @@ pub struct Collector {
 
 impl Collector {
     /// A collector over `envs`.
-    pub fn new(envs: VecEnv, obs_rms: RunningMeanStd, rewards: RewardScaler, scale: bool, rng: ChaCha8Rng, gamma: f32) -> Self {
+    pub fn new(
+        envs: VecEnv,
+        obs_rms: RunningMeanStd,
+        rewards: RewardScaler,
+        scale: bool,
+        rng: ChaCha8Rng,
+        gamma: f32,
+    ) -> Self {
         let rows = envs.num_envs() * envs.num_limbs();
         Self {
             envs,
@@ -128,7 +152,12 @@ impl Collector {
     }
 
     /// Runs `steps` steps of `policy` (an inference copy) in every arena.
-    pub fn collect(&mut self, policy: &Policy, steps: usize, device: &Device) -> Result<Rollout, limbs_sim::SimError> {
+    pub fn collect(
+        &mut self,
+        policy: &Policy,
+        steps: usize,
+        device: &Device,
+    ) -> Result<Rollout, limbs_sim::SimError> {
         let e = self.envs.num_envs();
         let n = self.envs.num_limbs();
         let rows = e * n;
@@ -162,18 +191,24 @@ impl Collector {
             let mut r = self.envs.rewards().to_vec();
             for (k, o) in self.envs.outcomes().iter().enumerate() {
                 let ended = o.terminated || o.truncated;
-                reset[k * n..(k + 1) * n].iter_mut().for_each(|x| *x = ended);
+                reset[k * n..(k + 1) * n]
+                    .iter_mut()
+                    .for_each(|x| *x = ended);
             }
             if self.scale {
                 self.rewards.scale(&mut r, &reset);
             }
             // Truncated episodes bootstrap from the value of their final observation.
-            let truncated: Vec<usize> = (0..e).filter(|&k| self.envs.outcomes()[k].truncated).collect();
+            let truncated: Vec<usize> = (0..e)
+                .filter(|&k| self.envs.outcomes()[k].truncated)
+                .collect();
             if !truncated.is_empty() {
                 let mut fin_obs = Vec::with_capacity(truncated.len() * n * OBS_DIM);
                 let mut fin_par = Vec::with_capacity(truncated.len() * n);
                 for &k in &truncated {
-                    fin_obs.extend_from_slice(&self.envs.final_observations()[k * n * OBS_DIM..(k + 1) * n * OBS_DIM]);
+                    fin_obs.extend_from_slice(
+                        &self.envs.final_observations()[k * n * OBS_DIM..(k + 1) * n * OBS_DIM],
+                    );
                     fin_par.extend_from_slice(&self.envs.final_parents()[k * n..(k + 1) * n]);
                 }
                 let mut fin_norm = Vec::new();
@@ -181,19 +216,24 @@ impl Collector {
                 let out = forward_rows(policy, &fin_norm, &fin_par, n, device);
                 for (j, &k) in truncated.iter().enumerate() {
                     for i in 0..n {
-                        r[k * n + i] += self.gamma * out[(j * n + i) * OUT_DIM + limbs_policy::model::VALUE];
+                        r[k * n + i] +=
+                            self.gamma * out[(j * n + i) * OUT_DIM + limbs_policy::model::VALUE];
                     }
                 }
             }
             ro.reward.extend_from_slice(&r);
             ro.reset.extend_from_slice(&reset);
-            ro.finished.extend(self.envs.finished_episodes().into_iter().map(|f| f.stats));
+            ro.finished
+                .extend(self.envs.finished_episodes().into_iter().map(|f| f.stats));
         }
         let raw = self.envs.observations().to_vec();
         self.obs_rms.normalize(&raw, OBS_CLIP, &mut self.normed);
         self.current_parents(&mut parents);
         let out = forward_rows(policy, &self.normed, &parents, n, device);
-        ro.last_value = out.chunks_exact(OUT_DIM).map(|row| row[limbs_policy::model::VALUE]).collect();
+        ro.last_value = out
+            .chunks_exact(OUT_DIM)
+            .map(|row| row[limbs_policy::model::VALUE])
+            .collect();
         Ok(ro)
     }
 }

@@ -17,7 +17,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::config::TrainConfig;
-use crate::evaluate::{evaluate, mean_std};
+use crate::evaluate::{evaluate, mean_std, EvalSpec};
 use crate::metrics::{read_jsonl, EvalRow, Log, UpdateRow};
 use crate::normalize::{RewardScaler, RunningMeanStd};
 use crate::rollout::Collector;
@@ -85,24 +85,46 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     let steps_per_update = steps_per_env * cfg.env.num_envs;
     let num_updates = cfg.total_steps / steps_per_update;
     let mut optim = ppo::optimizer(&cfg.ppo);
-    let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) = if opts.resume.is_some() {
-        let loaded = checkpoint::load(&ckpt_path, &device)?;
-        if let Some(bytes) = loaded.optimizer {
-            optim = checkpoint::restore_optimizer(optim, bytes, &ckpt_path)?;
-        }
-        let m = loaded.meta;
-        (loaded.policy, loaded.obs_rms, m.reward_scaler, m.update, m.global_step, m.elapsed_s)
-    } else {
-        std::fs::write(dir.join("config.toml"), cfg.to_toml_string()).map_err(|e| io_err(dir.join("config.toml"), e))?;
-        let policy = Policy::new(&cfg.policy, OBS_DIM, n, cfg.seed, &device)?;
-        let rows = cfg.env.num_envs * n;
-        (policy, RunningMeanStd::new(OBS_DIM), RewardScaler::new(rows, cfg.ppo.gamma), 0, 0, 0.0)
-    };
+    let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) =
+        if opts.resume.is_some() {
+            let loaded = checkpoint::load(&ckpt_path, &device)?;
+            if let Some(bytes) = loaded.optimizer {
+                optim = checkpoint::restore_optimizer(optim, bytes, &ckpt_path)?;
+            }
+            let m = loaded.meta;
+            (
+                loaded.policy,
+                loaded.obs_rms,
+                m.reward_scaler,
+                m.update,
+                m.global_step,
+                m.elapsed_s,
+            )
+        } else {
+            std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
+                .map_err(|e| io_err(dir.join("config.toml"), e))?;
+            let policy = Policy::new(&cfg.policy, OBS_DIM, n, cfg.seed, &device)?;
+            let rows = cfg.env.num_envs * n;
+            (
+                policy,
+                RunningMeanStd::new(OBS_DIM),
+                RewardScaler::new(rows, cfg.ppo.gamma),
+                0,
+                0,
+                0.0,
+            )
+        };
     let cmd = format!("{}\ngit revision: {}\n", opts.command_line, git_revision());
-    std::fs::write(dir.join("command.txt"), &cmd).map_err(|e| io_err(dir.join("command.txt"), e))?;
+    std::fs::write(dir.join("command.txt"), &cmd)
+        .map_err(|e| io_err(dir.join("command.txt"), e))?;
     // Streams derived from (seed, update) so that a resumed run is reproducible too.
     let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
-    let envs = VecEnv::new(env_cfg.clone(), cfg.env.num_envs, stream_seed, cfg.env.threads)?;
+    let envs = VecEnv::new(
+        env_cfg.clone(),
+        cfg.env.num_envs,
+        stream_seed,
+        cfg.env.threads,
+    )?;
     let mut collector = Collector::new(
         envs,
         obs_rms,
@@ -129,15 +151,20 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     let start = Instant::now();
     let start_step = global_step;
     let mut last_eval = EvalRow::default();
-    let run_eval = |policy: &Policy, obs_rms: &RunningMeanStd, global_step: usize| -> Result<EvalRow, TrainError> {
+    let run_eval = |policy: &Policy,
+                    obs_rms: &RunningMeanStd,
+                    global_step: usize|
+     -> Result<EvalRow, TrainError> {
         let r = evaluate(
             policy,
             obs_rms,
             &env_cfg,
-            cfg.eval.episodes,
-            cfg.eval.steps,
-            cfg.seed ^ 0xE7A1_0000,
-            cfg.eval.deterministic,
+            EvalSpec {
+                episodes: cfg.eval.episodes,
+                steps: cfg.eval.steps,
+                seed: cfg.seed ^ 0xE7A1_0000,
+                deterministic: cfg.eval.deterministic,
+            },
             &infer_device,
         )?;
         let (sm, ss) = mean_std(&r.scores);
@@ -161,8 +188,20 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         global_step += steps_per_update;
         // ---- optimise ----
         let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
-        let lr = if cfg.ppo.lr_decay { cfg.ppo.lr * frac } else { cfg.ppo.lr };
-        let (p, stats) = ppo::update(policy, &mut optim, &ro, &cfg.ppo, lr, &mut shuffle_rng, &device);
+        let lr = if cfg.ppo.lr_decay {
+            cfg.ppo.lr * frac
+        } else {
+            cfg.ppo.lr
+        };
+        let (p, stats) = ppo::update(
+            policy,
+            &mut optim,
+            &ro,
+            &cfg.ppo,
+            lr,
+            &mut shuffle_rng,
+            &device,
+        );
         policy = p;
         // ---- log ----
         let elapsed = start.elapsed().as_secs_f64();
@@ -173,14 +212,32 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             let k = ro.finished.len() as f64;
             (
                 Some(ro.finished.iter().map(|s| s.score).sum::<f64>() / k),
-                Some(ro.finished.iter().map(|s| s.normalized_score(env_cfg.task, env_cfg.limb.length)).sum::<f64>() / k),
+                Some(
+                    ro.finished
+                        .iter()
+                        .map(|s| s.normalized_score(env_cfg.task, env_cfg.limb.length))
+                        .sum::<f64>()
+                        / k,
+                ),
                 Some(ro.finished.iter().map(|s| s.length as f64).sum::<f64>() / k),
             )
         };
         let envs = collector.envs.envs();
-        let mean_size = envs.iter().map(|e| e.episode_stats().mean_assembly_size as f64).sum::<f64>() / envs.len() as f64;
-        let max_size = envs.iter().map(|e| e.episode_stats().max_assembly_size).max().unwrap_or(0) as f64;
-        let raw_reward = envs.iter().map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>()).sum::<f64>() / (envs.len() * n) as f64;
+        let mean_size = envs
+            .iter()
+            .map(|e| e.episode_stats().mean_assembly_size as f64)
+            .sum::<f64>()
+            / envs.len() as f64;
+        let max_size = envs
+            .iter()
+            .map(|e| e.episode_stats().max_assembly_size)
+            .max()
+            .unwrap_or(0) as f64;
+        let raw_reward = envs
+            .iter()
+            .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
+            .sum::<f64>()
+            / (envs.len() * n) as f64;
         log.write(&UpdateRow {
             global_step,
             update,
@@ -197,7 +254,10 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             entropy: stats.entropy,
             approx_kl: stats.approx_kl,
             clipfrac: stats.clipfrac,
-            explained_variance: stats.explained_variance.is_finite().then_some(stats.explained_variance),
+            explained_variance: stats
+                .explained_variance
+                .is_finite()
+                .then_some(stats.explained_variance),
         })?;
         bar.set_position(global_step as u64);
         bar.set_message(format!(
@@ -220,16 +280,33 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 obs_count: collector.obs_rms.count,
                 reward_scaler: collector.rewards.clone(),
             };
-            checkpoint::save(&ckpt_path, &policy.valid(), Some(&optim), &collector.obs_rms, &meta)?;
+            checkpoint::save(
+                &ckpt_path,
+                &policy.valid(),
+                Some(&optim),
+                &collector.obs_rms,
+                &meta,
+            )?;
             if last {
-                checkpoint::save(&dir.join("final.safetensors"), &policy.valid(), None, &collector.obs_rms, &meta)?;
+                checkpoint::save(
+                    &dir.join("final.safetensors"),
+                    &policy.valid(),
+                    None,
+                    &collector.obs_rms,
+                    &meta,
+                )?;
             }
         }
     }
     bar.finish_and_clear();
     let updates: Vec<UpdateRow> = read_jsonl(&dir.join("metrics.jsonl"))?;
     let evals: Vec<EvalRow> = read_jsonl(&dir.join("eval.jsonl"))?;
-    plot::curves(&dir, &format!("{} on {}", cfg.policy.kind.name(), cfg.env.scenario), &updates, &evals)?;
+    plot::curves(
+        &dir,
+        &format!("{} on {}", cfg.policy.kind.name(), cfg.env.scenario),
+        &updates,
+        &evals,
+    )?;
     Ok(RunSummary {
         dir,
         global_step,
@@ -243,7 +320,11 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
 pub fn load_model(path: &Path) -> Result<checkpoint::Loaded, TrainError> {
     let file = if path.is_dir() {
         let f = path.join("final.safetensors");
-        if f.exists() { f } else { path.join("checkpoint.safetensors") }
+        if f.exists() {
+            f
+        } else {
+            path.join("checkpoint.safetensors")
+        }
     } else {
         path.to_path_buf()
     };

@@ -1,0 +1,124 @@
+//! `limbs replay` and `limbs render`, and the shared "save a recording, maybe as HTML" step
+//! of `limbs record` and `limbs eval --record`.
+
+use anyhow::{bail, Context, Result};
+use limbs_sim::record::Recording;
+use limbs_viewer::{render_episode, replay_html, CameraMode, RenderOptions, ReplayData};
+
+/// Writes `rec` to `out` (`.json`, `.json.gz`, or `.html` for a replay page) and, when
+/// `html` is given, also a replay page there.
+pub fn save_recording(rec: &Recording, out: &str, html: Option<&str>) -> Result<()> {
+    if out.ends_with(".html") {
+        write_html(rec, out)?;
+    } else {
+        rec.save(out).with_context(|| format!("writing {out}"))?;
+    }
+    if let Some(page) = html {
+        write_html(rec, page)?;
+    }
+    Ok(())
+}
+
+fn write_html(rec: &Recording, out: &str) -> Result<()> {
+    let page = replay_html(&ReplayData::from_recording(rec)?)?;
+    std::fs::write(out, page).with_context(|| format!("writing {out}"))?;
+    println!("replay page: {out}");
+    Ok(())
+}
+
+/// `limbs replay EP --out ep.html`.
+pub fn replay(episode: &str, out: &str) -> Result<()> {
+    let rec = Recording::load(episode)?;
+    write_html(&rec, out)
+}
+
+/// Options of `limbs render`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// The recorded episode (.json or .json.gz).
+    episode: String,
+    /// Output: .gif (animated), .png (one frame: --start) or .mp4 (needs ffmpeg).
+    #[arg(long)]
+    out: String,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 480)]
+    width: usize,
+    /// Image height in pixels.
+    #[arg(long, default_value_t = 360)]
+    height: usize,
+    /// Supersampling per axis (1 to 4).
+    #[arg(long, default_value_t = 2)]
+    supersample: usize,
+    /// First frame (the frame of a PNG).
+    #[arg(long, default_value_t = 0)]
+    start: usize,
+    /// One past the last frame (default: the end).
+    #[arg(long)]
+    end: Option<usize>,
+    /// Draw every n-th frame.
+    #[arg(long, default_value_t = 2)]
+    every: usize,
+    /// Vertical field of view in degrees.
+    #[arg(long, default_value_t = 45.0)]
+    fov: f32,
+    /// Fixed camera position `x,y,z` (m, world); without it the camera follows the limbs.
+    #[arg(long, value_parser = parse_v3)]
+    eye: Option<[f32; 3]>,
+    /// Point a fixed camera looks at, `x,y,z` (m, world).
+    #[arg(long, value_parser = parse_v3, requires = "eye")]
+    target: Option<[f32; 3]>,
+    /// Offset `x,y,z` (m) of a following camera from the limbs' centre.
+    #[arg(long, value_parser = parse_v3, default_value = "-6,-6.5,4.5", conflicts_with = "eye")]
+    follow_offset: [f32; 3],
+}
+
+fn parse_v3(s: &str) -> Result<[f32; 3], String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|p| p.trim().parse::<f32>().map_err(|e| format!("`{p}`: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!("expected three finite numbers `x,y,z`, got `{s}`")),
+    }
+}
+
+/// `limbs render EP --out ep.gif`.
+pub fn render(args: &RenderArgs) -> Result<()> {
+    let rec = Recording::load(&args.episode)?;
+    let data = ReplayData::from_recording(&rec)?;
+    let camera = match (args.eye, args.target) {
+        (Some(eye), Some(target)) => CameraMode::Fixed { eye, target },
+        (Some(eye), None) => CameraMode::Fixed {
+            eye,
+            target: data.centroid(args.start.min(data.frames - 1)),
+        },
+        (None, _) => CameraMode::Follow {
+            offset: args.follow_offset,
+        },
+    };
+    let opts = RenderOptions {
+        width: args.width,
+        height: args.height,
+        supersample: args.supersample,
+        start: args.start,
+        end: args.end,
+        every: args.every,
+        fov_deg: args.fov,
+        camera,
+    };
+    if args.out.ends_with(".mp4") && which("ffmpeg").is_none() {
+        bail!("writing .mp4 needs ffmpeg on the PATH (apt install ffmpeg), or write .gif instead");
+    }
+    let n = render_episode(&data, opts, &args.out)?;
+    println!("rendered {n} frame(s) of {} to {}", args.episode, args.out);
+    Ok(())
+}
+
+fn which(cmd: &str) -> Option<std::path::PathBuf> {
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|p| p.join(cmd))
+            .find(|p| p.is_file())
+    })
+}
