@@ -71,6 +71,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
         resume: args.resume.clone(),
         progress: !args.quiet,
+        stop_after_updates: None,
     };
     println!(
         "training {} on {} for {} env steps ({} arenas) -> {}",

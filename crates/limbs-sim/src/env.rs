@@ -90,6 +90,8 @@ impl EpisodeStats {
 pub struct Env {
     cfg: EnvConfig,
     rng: ChaCha8Rng,
+    /// The random stream as it stood when the current episode began (for [`Env::replay_episode`]).
+    episode_start: ChaCha8Rng,
     world: PhysicsWorld,
     terrain: Terrain,
     bodies: Vec<RigidBodyHandle>,
@@ -118,6 +120,7 @@ impl Env {
         let n = cfg.episode.num_limbs;
         let mut env = Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
+            episode_start: ChaCha8Rng::seed_from_u64(seed),
             world: physics::new_world(&cfg),
             terrain: Terrain::generate(&cfg.terrain, &mut ChaCha8Rng::seed_from_u64(seed)),
             bodies: Vec::with_capacity(n),
@@ -147,6 +150,7 @@ impl Env {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
+        self.episode_start = self.rng.clone();
         let n = self.cfg.episode.num_limbs;
         self.terrain = Terrain::generate(&self.cfg.terrain, &mut self.rng);
         self.world = physics::new_world(&self.cfg);
@@ -183,6 +187,42 @@ impl Env {
         self.rewards.iter_mut().for_each(|r| *r = 0.0);
         self.write_observations();
         self.update_assembly_stats();
+    }
+
+    /// The state of the random stream when the current episode began: with the actions taken
+    /// since, it determines the arena exactly (see [`Env::replay_episode`]).
+    pub fn episode_start(&self) -> EpisodeStart {
+        EpisodeStart::of(&self.episode_start)
+    }
+
+    /// Rebuilds an episode bit for bit: restarts it from `start` (an earlier
+    /// [`Env::episode_start`]) and steps `actions` (`steps × num_limbs`, step-major) through
+    /// it. Used to resume training exactly; errors if the actions end the episode early.
+    pub fn replay_episode(
+        &mut self,
+        start: &EpisodeStart,
+        actions: &[LimbAction],
+    ) -> SimResult<()> {
+        let n = self.cfg.episode.num_limbs;
+        if !actions.len().is_multiple_of(n) {
+            return Err(SimError::ActionCount {
+                expected: n * actions.len().div_ceil(n),
+                got: actions.len(),
+            });
+        }
+        self.rng = start.to_rng();
+        self.reset(None);
+        for (k, a) in actions.chunks_exact(n).enumerate() {
+            let o = self.step(a)?;
+            if (o.terminated || o.truncated) && (k + 1) * n < actions.len() {
+                return Err(SimError::invalid(
+                    "replayed actions",
+                    actions.len() / n,
+                    &format!("at most {} steps: the episode ended there", k + 1),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Advances the arena by one control step. `actions` holds one action per limb.
@@ -783,4 +823,36 @@ impl Env {
 #[inline]
 fn to_vec(a: [f32; 3]) -> Vector {
     Vector::new(a[0], a[1], a[2])
+}
+
+/// Where an environment's random stream stood at the start of an episode (ChaCha8 key,
+/// stream and word position), serialisable so that checkpoints can rebuild the episode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeStart {
+    /// The 256-bit ChaCha key.
+    pub key: [u8; 32],
+    /// The ChaCha stream.
+    pub stream: u64,
+    /// Position in the stream in 32-bit words, as (high, low) 64-bit halves.
+    pub word_pos: [u64; 2],
+}
+
+impl EpisodeStart {
+    /// Captures the state of `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        let pos = rng.get_word_pos();
+        Self {
+            key: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: [(pos >> 64) as u64, pos as u64],
+        }
+    }
+
+    /// A generator in exactly the captured state.
+    pub fn to_rng(&self) -> ChaCha8Rng {
+        let mut rng = ChaCha8Rng::from_seed(self.key);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(((self.word_pos[0] as u128) << 64) | self.word_pos[1] as u128);
+        rng
+    }
 }

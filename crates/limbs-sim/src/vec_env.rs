@@ -199,6 +199,24 @@ impl VecEnv {
         std::mem::take(&mut self.finished)
     }
 
+    /// Rebuilds environment `k`'s current episode from its start and the actions taken since
+    /// (see [`Env::replay_episode`]) and refreshes the batch buffers.
+    pub fn replay_episode(
+        &mut self,
+        k: usize,
+        start: &crate::env::EpisodeStart,
+        actions: &[LimbAction],
+    ) -> SimResult<()> {
+        let num_envs = self.envs.len();
+        let env = self
+            .envs
+            .get_mut(k)
+            .ok_or_else(|| SimError::invalid("env", k, &format!("0 to {}", num_envs - 1)))?;
+        env.replay_episode(start, actions)?;
+        self.gather();
+        Ok(())
+    }
+
     /// The environments, for reading graphs and states.
     pub fn envs(&self) -> &[Env] {
         &self.envs

@@ -538,3 +538,42 @@ fn scripted_controller_stands_a_six_limb_chain_up() {
     let top = env.rewards()[0];
     assert!(top > 5.9, "final top {top} m");
 }
+
+/// An episode rebuilt from its start and its actions matches the original bit for bit, also
+/// for the second episode of an arena (whose random stream continued from the first).
+#[test]
+fn replaying_an_episode_rebuilds_the_arena_exactly() {
+    let mut cfg = scenario::load("standup-winds").unwrap();
+    cfg.episode.max_steps = 40;
+    let mut a = Env::new(cfg.clone(), 11).unwrap();
+    let mut ctl = RandomController::new(5);
+    let mut actions = idle(a.num_limbs());
+    let mut since_start = Vec::new();
+    for _ in 0..65 {
+        ctl.act(&a, &mut actions);
+        let o = a.step(&actions).unwrap();
+        since_start.extend_from_slice(&actions);
+        if o.terminated || o.truncated {
+            a.reset(None);
+            since_start.clear();
+        }
+    }
+    assert_eq!(
+        since_start.len(),
+        25 * a.num_limbs(),
+        "in the second episode"
+    );
+    let mut b = Env::new(cfg, 999).unwrap();
+    b.replay_episode(&a.episode_start(), &since_start).unwrap();
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(a.observations()), bits(b.observations()));
+    assert_eq!(bits(a.rewards()), bits(b.rewards()));
+    assert_eq!(a.graph().parents(), b.graph().parents());
+    // And they go on identically.
+    for _ in 0..10 {
+        ctl.act(&a, &mut actions);
+        a.step(&actions).unwrap();
+        b.step(&actions).unwrap();
+    }
+    assert_eq!(bits(a.observations()), bits(b.observations()));
+}

@@ -16,7 +16,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
 use crate::normalize::{RewardScaler, RunningMeanStd};
+use crate::rollout::CollectorState;
 use crate::{io_err, TrainError};
+use limbs_sim::{EpisodeStart, LimbAction};
 
 /// Everything in a checkpoint except tensors.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -35,7 +37,38 @@ pub struct CheckpointMeta {
     pub obs_count: f64,
     /// Reward scaler state.
     pub reward_scaler: RewardScaler,
+    /// Random streams and episode starts for an exact resume (periodic checkpoints only;
+    /// the actions are the `resume.torque` and `resume.flags` tensors).
+    #[serde(default)]
+    pub resume: Option<ResumeMeta>,
 }
+
+/// The small part of the resume state (the actions are stored as tensors).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResumeMeta {
+    /// The action-sampling stream.
+    pub sampling_rng: EpisodeStart,
+    /// The minibatch-shuffling stream.
+    pub shuffle_rng: EpisodeStart,
+    /// Per environment: where its random stream stood when its current episode began.
+    pub episode_starts: Vec<EpisodeStart>,
+    /// Per environment: steps of its current episode so far.
+    pub episode_steps: Vec<usize>,
+}
+
+/// Everything needed to continue a run exactly, besides the policy, optimiser and normalisers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResumeState {
+    /// The collector's streams and arenas.
+    pub collector: CollectorState,
+    /// The minibatch-shuffling stream.
+    pub shuffle_rng: EpisodeStart,
+}
+
+/// Bit of `resume.flags` for `link`.
+const FLAG_LINK: u8 = 1;
+/// Bit of `resume.flags` for `unlink`.
+const FLAG_UNLINK: u8 = 2;
 
 fn f32_bytes(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
@@ -52,7 +85,9 @@ pub fn save(
     optim: Option<&ModuleOptimizer>,
     obs_rms: &RunningMeanStd,
     meta: &CheckpointMeta,
+    resume: Option<&ResumeState>,
 ) -> Result<(), TrainError> {
+    let mut meta = meta.clone();
     let tensors = export_policy(policy);
     let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
         .iter()
@@ -85,6 +120,28 @@ pub fn save(
         let bytes = bytes.to_vec();
         owned.push(("optimizer".into(), Dtype::U8, vec![bytes.len()], bytes));
     }
+    if let Some(r) = resume {
+        let c = &r.collector;
+        meta.resume = Some(ResumeMeta {
+            sampling_rng: c.rng,
+            shuffle_rng: r.shuffle_rng,
+            episode_starts: c.episode_starts.clone(),
+            episode_steps: c.actions.iter().map(|a| a.len()).collect(),
+        });
+        let all: Vec<&LimbAction> = c.actions.iter().flatten().collect();
+        let torque: Vec<f32> = all.iter().flat_map(|a| a.torque).collect();
+        let flags: Vec<u8> = all
+            .iter()
+            .map(|a| (a.link as u8 * FLAG_LINK) | (a.unlink as u8 * FLAG_UNLINK))
+            .collect();
+        owned.push((
+            "resume.torque".into(),
+            Dtype::F32,
+            vec![all.len(), 3],
+            f32_bytes(&torque),
+        ));
+        owned.push(("resume.flags".into(), Dtype::U8, vec![all.len()], flags));
+    }
     let views: Vec<(String, TensorView)> = owned
         .iter()
         .map(|(n, d, s, b)| {
@@ -97,7 +154,7 @@ pub fn save(
     let mut info = HashMap::new();
     info.insert(
         "limbs".to_string(),
-        serde_json::to_string(meta).expect("serialisable"),
+        serde_json::to_string(&meta).expect("serialisable"),
     );
     let bytes = safetensors::serialize(views, Some(info)).map_err(|e| TrainError::Checkpoint {
         path: path.display().to_string(),
@@ -119,6 +176,8 @@ pub struct Loaded {
     pub optimizer: Option<Vec<u8>>,
     /// The rest.
     pub meta: CheckpointMeta,
+    /// The state for an exact resume, when the checkpoint holds one.
+    pub resume: Option<ResumeState>,
 }
 
 /// Reads a checkpoint written by [`save`]; `num_limbs` is needed for monolithic policies.
@@ -177,11 +236,53 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     )?;
     import_policy(&mut policy, &named, device)?;
     let optimizer = st.tensor("optimizer").ok().map(|t| t.data().to_vec());
+    let resume = match &meta.resume {
+        None => None,
+        Some(r) => {
+            let torque = st.tensor("resume.torque").map_err(|e| err(e.to_string()))?;
+            let flags = st.tensor("resume.flags").map_err(|e| err(e.to_string()))?;
+            let torque: Vec<f32> = torque
+                .data()
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            let total: usize = r.episode_steps.iter().sum();
+            if flags.data().len() != total || torque.len() != 3 * total {
+                return Err(err(format!(
+                    "resume tensors hold {} actions, the metadata {total}",
+                    flags.data().len()
+                )));
+            }
+            let mut all = flags
+                .data()
+                .iter()
+                .zip(torque.chunks_exact(3))
+                .map(|(&f, t)| LimbAction {
+                    torque: [t[0], t[1], t[2]],
+                    link: f & FLAG_LINK != 0,
+                    unlink: f & FLAG_UNLINK != 0,
+                });
+            let actions = r
+                .episode_steps
+                .iter()
+                .map(|&len| all.by_ref().take(len).collect())
+                .collect();
+            Some(ResumeState {
+                collector: CollectorState {
+                    rng: r.sampling_rng,
+                    episode_starts: r.episode_starts.clone(),
+                    actions,
+                },
+                shuffle_rng: r.shuffle_rng,
+            })
+        }
+    };
     Ok(Loaded {
         policy,
         obs_rms,
         optimizer,
         meta,
+        resume,
     })
 }
 

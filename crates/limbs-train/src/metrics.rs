@@ -128,3 +128,38 @@ pub fn read_jsonl<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Vec<T>, T
         })
         .collect()
 }
+
+/// Drops the rows of `<stem>.jsonl` and `<stem>.csv` in `dir` whose `global_step` exceeds
+/// `global_step` (a resumed run redoes them). Missing files are left alone.
+pub fn truncate_after(dir: &Path, stem: &str, global_step: usize) -> Result<(), TrainError> {
+    let jsonl = dir.join(format!("{stem}.jsonl"));
+    if jsonl.exists() {
+        let text = std::fs::read_to_string(&jsonl).map_err(|e| io_err(&jsonl, e))?;
+        let kept: String = text
+            .lines()
+            .filter(|l| {
+                serde_json::from_str::<serde_json::Value>(l)
+                    .ok()
+                    .and_then(|v| v.get("global_step").and_then(|g| g.as_u64()))
+                    .is_some_and(|g| g as usize <= global_step)
+            })
+            .map(|l| format!("{l}\n"))
+            .collect();
+        std::fs::write(&jsonl, kept).map_err(|e| io_err(&jsonl, e))?;
+    }
+    let csv = dir.join(format!("{stem}.csv"));
+    if csv.exists() {
+        let text = std::fs::read_to_string(&csv).map_err(|e| io_err(&csv, e))?;
+        let mut lines = text.lines();
+        let mut kept = lines.next().map(|h| format!("{h}\n")).unwrap_or_default();
+        for l in lines {
+            let step = l.split(',').next().and_then(|f| f.parse::<usize>().ok());
+            if step.is_some_and(|s| s <= global_step) {
+                kept.push_str(l);
+                kept.push('\n');
+            }
+        }
+        std::fs::write(&csv, kept).map_err(|e| io_err(&csv, e))?;
+    }
+    Ok(())
+}

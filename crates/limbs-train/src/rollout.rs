@@ -118,6 +118,21 @@ pub struct Collector {
     samples: Vec<Sample>,
     actions: Vec<LimbAction>,
     normed: Vec<f32>,
+    /// Per environment: the actions taken since its current episode began (step-major),
+    /// which with [`limbs_sim::Env::episode_start`] rebuild the arena on resume.
+    history: Vec<Vec<LimbAction>>,
+}
+
+/// What a checkpoint needs to continue a collection exactly: the sampling stream and, per
+/// environment, the start of its current episode and the actions taken since.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CollectorState {
+    /// The action-sampling random stream.
+    pub rng: limbs_sim::EpisodeStart,
+    /// Per environment: where its random stream stood when its current episode began.
+    pub episode_starts: Vec<limbs_sim::EpisodeStart>,
+    /// Per environment: the actions of its current episode so far (`steps × limbs`).
+    pub actions: Vec<Vec<LimbAction>>,
 }
 
 impl Collector {
@@ -132,7 +147,6 @@ impl Collector {
     ) -> Self {
         let rows = envs.num_envs() * envs.num_limbs();
         Self {
-            envs,
             obs_rms,
             rewards,
             scale,
@@ -141,7 +155,38 @@ impl Collector {
             samples: Vec::with_capacity(rows),
             actions: vec![LimbAction::default(); rows],
             normed: Vec::with_capacity(rows * OBS_DIM),
+            history: vec![Vec::new(); envs.num_envs()],
+            envs,
         }
+    }
+
+    /// The state to save for an exact resume.
+    pub fn state(&self) -> CollectorState {
+        CollectorState {
+            rng: limbs_sim::EpisodeStart::of(&self.rng),
+            episode_starts: self.envs.envs().iter().map(|e| e.episode_start()).collect(),
+            actions: self.history.clone(),
+        }
+    }
+
+    /// Continues from a saved [`CollectorState`]: rebuilds every arena's current episode by
+    /// replaying its actions and restores the sampling stream.
+    pub fn restore(&mut self, state: &CollectorState) -> Result<(), limbs_sim::SimError> {
+        let e = self.envs.num_envs();
+        if state.episode_starts.len() != e || state.actions.len() != e {
+            return Err(limbs_sim::SimError::invalid(
+                "checkpoint num_envs",
+                state.episode_starts.len(),
+                &format!("{e} (the config's env.num_envs)"),
+            ));
+        }
+        for k in 0..e {
+            self.envs
+                .replay_episode(k, &state.episode_starts[k], &state.actions[k])?;
+        }
+        self.history = state.actions.clone();
+        self.rng = state.rng.to_rng();
+        Ok(())
     }
 
     fn current_parents(&self, out: &mut Vec<i32>) {
@@ -191,6 +236,11 @@ impl Collector {
             let mut r = self.envs.rewards().to_vec();
             for (k, o) in self.envs.outcomes().iter().enumerate() {
                 let ended = o.terminated || o.truncated;
+                if ended {
+                    self.history[k].clear();
+                } else {
+                    self.history[k].extend_from_slice(&self.actions[k * n..(k + 1) * n]);
+                }
                 reset[k * n..(k + 1) * n]
                     .iter_mut()
                     .for_each(|x| *x = ended);

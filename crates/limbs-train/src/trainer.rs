@@ -34,6 +34,10 @@ pub struct RunOptions {
     pub resume: Option<PathBuf>,
     /// Show a progress bar.
     pub progress: bool,
+    /// Stop (after checkpointing) once this many updates are done in total, as if killed
+    /// there; the learning-rate schedule still follows `total_steps`. For tests and for
+    /// splitting a run into sessions.
+    pub stop_after_updates: Option<usize>,
 }
 
 /// What a finished run reports.
@@ -85,13 +89,18 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     let steps_per_update = steps_per_env * cfg.env.num_envs;
     let num_updates = cfg.total_steps / steps_per_update;
     let mut optim = ppo::optimizer(&cfg.ppo);
+    let mut resume_state = None;
     let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) =
         if opts.resume.is_some() {
             let loaded = checkpoint::load(&ckpt_path, &device)?;
             if let Some(bytes) = loaded.optimizer {
                 optim = checkpoint::restore_optimizer(optim, bytes, &ckpt_path)?;
             }
+            resume_state = loaded.resume;
             let m = loaded.meta;
+            // Rows logged after the checkpoint are redone by the resumed run.
+            crate::metrics::truncate_after(&dir, "metrics", m.global_step)?;
+            crate::metrics::truncate_after(&dir, "eval", m.global_step)?;
             (
                 loaded.policy,
                 loaded.obs_rms,
@@ -115,8 +124,13 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             )
         };
     let cmd = format!("{}\ngit revision: {}\n", opts.command_line, git_revision());
-    std::fs::write(dir.join("command.txt"), &cmd)
-        .map_err(|e| io_err(dir.join("command.txt"), e))?;
+    // A resumed run appends its command to the original one.
+    let cmd_path = dir.join("command.txt");
+    let cmd = match (&opts.resume, std::fs::read_to_string(&cmd_path)) {
+        (Some(_), Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
+        _ => cmd,
+    };
+    std::fs::write(&cmd_path, &cmd).map_err(|e| io_err(&cmd_path, e))?;
     // Streams derived from (seed, update) so that a resumed run is reproducible too.
     let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
     let envs = VecEnv::new(
@@ -134,6 +148,18 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         cfg.ppo.gamma as f32,
     );
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(stream_seed ^ 0xBA7C);
+    match &resume_state {
+        // Exact: rebuild every arena's current episode and restore the random streams.
+        Some(r) => {
+            collector.restore(&r.collector)?;
+            shuffle_rng = r.shuffle_rng.to_rng();
+        }
+        None if opts.resume.is_some() => eprintln!(
+            "note: {} holds no arena state (older format); the resumed run starts fresh episodes",
+            ckpt_path.display()
+        ),
+        None => {}
+    }
     let mut log = Log::open(&dir, "metrics")?;
     let mut eval_log = Log::open(&dir, "eval")?;
 
@@ -180,7 +206,11 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         })
     };
 
-    while update < num_updates {
+    let stop_at = opts
+        .stop_after_updates
+        .unwrap_or(num_updates)
+        .min(num_updates);
+    while update < stop_at {
         update += 1;
         // ---- collect ----
         let inference = policy.valid();
@@ -266,11 +296,12 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         ));
         // ---- evaluate and checkpoint ----
         let last = update == num_updates;
+        let stopping = update == stop_at;
         if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
             last_eval = run_eval(&policy.valid(), &collector.obs_rms, global_step)?;
             eval_log.write(&last_eval)?;
         }
-        if last || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0) {
+        if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0) {
             let meta = CheckpointMeta {
                 format: "limbs-checkpoint".into(),
                 config: cfg.clone(),
@@ -279,6 +310,11 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
                 obs_count: collector.obs_rms.count,
                 reward_scaler: collector.rewards.clone(),
+                resume: None,
+            };
+            let resume = checkpoint::ResumeState {
+                collector: collector.state(),
+                shuffle_rng: limbs_sim::EpisodeStart::of(&shuffle_rng),
             };
             checkpoint::save(
                 &ckpt_path,
@@ -286,6 +322,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 Some(&optim),
                 &collector.obs_rms,
                 &meta,
+                Some(&resume),
             )?;
             if last {
                 checkpoint::save(
@@ -294,6 +331,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                     None,
                     &collector.obs_rms,
                     &meta,
+                    None,
                 )?;
             }
         }

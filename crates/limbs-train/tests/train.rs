@@ -32,6 +32,7 @@ fn opts(dir: &std::path::Path) -> RunOptions {
         command_line: "test".into(),
         resume: None,
         progress: false,
+        stop_after_updates: None,
     }
 }
 
@@ -99,5 +100,76 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     cfg2.name = "tiny-again".into();
     let s2 = train(cfg2, &opts(&tmp)).unwrap();
     assert_eq!(strip(&summary.dir), strip(&s2.dir));
+    std::fs::remove_dir_all(&tmp).ok();
+}
+
+/// A run stopped after 3 updates and resumed gives the same metrics (but wall-clock
+/// figures), the same evaluations and the same final weights as the run left alone.
+#[test]
+fn resume_continues_exactly_where_a_stopped_run_left_off() {
+    let tmp = std::env::temp_dir().join(format!("limbs-resume-test-{}", std::process::id()));
+    let cfg = TrainConfig::default()
+        .with_overrides(&[
+            "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]".into(),
+            "env.num_envs=4".into(),
+            "ppo.steps_per_update=256".into(),
+            "ppo.minibatches=4".into(),
+            "ppo.epochs=2".into(),
+            "total_steps=1536".into(),
+            "eval.every_updates=2".into(),
+            "eval.episodes=2".into(),
+            "eval.steps=50".into(),
+            "checkpoint_every=100".into(),
+        ])
+        .unwrap();
+    let whole = TrainConfig {
+        name: "whole".into(),
+        ..cfg.clone()
+    };
+    train(whole, &opts(&tmp)).unwrap();
+    let split = TrainConfig {
+        name: "split".into(),
+        ..cfg
+    };
+    let stopped = RunOptions {
+        stop_after_updates: Some(3),
+        ..opts(&tmp)
+    };
+    train(split.clone(), &stopped).unwrap();
+    // Episodes of 150 steps over 64-step collections: arenas are mid-episode at the stop.
+    let resumed = RunOptions {
+        resume: Some(tmp.join("split")),
+        ..opts(&tmp)
+    };
+    train(split, &resumed).unwrap();
+
+    let rows = |run: &str, stem: &str| -> Vec<serde_json::Value> {
+        std::fs::read_to_string(tmp.join(run).join(format!("{stem}.jsonl")))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("sps");
+                v
+            })
+            .collect()
+    };
+    let (a, b) = (rows("whole", "metrics"), rows("split", "metrics"));
+    assert_eq!(a.len(), 6);
+    assert_eq!(a, b, "metrics differ after resuming");
+    assert_eq!(rows("whole", "eval"), rows("split", "eval"));
+    let wa = load_model(&tmp.join("whole")).unwrap();
+    let wb = load_model(&tmp.join("split")).unwrap();
+    let (ta, tb) = (
+        limbs_policy::checkpoint::export_policy(&wa.policy),
+        limbs_policy::checkpoint::export_policy(&wb.policy),
+    );
+    assert!(
+        ta.iter().zip(&tb).all(|(x, y)| x.data == y.data),
+        "final weights differ"
+    );
+    assert_eq!(wa.obs_rms.mean, wb.obs_rms.mean);
+    let cmd = std::fs::read_to_string(tmp.join("split/command.txt")).unwrap();
+    assert!(cmd.contains("resumed at update 3"), "{cmd}");
     std::fs::remove_dir_all(&tmp).ok();
 }
