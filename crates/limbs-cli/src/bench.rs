@@ -43,6 +43,10 @@ pub struct BenchArgs {
     /// forward + backward + RMSProp step over 2048 env steps x 6 limbs.
     #[arg(long)]
     learning: bool,
+    /// Config overrides applied to every measured scenario (and its peer), e.g.
+    /// `--set world.substeps=4`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 /// Highest and median of rates.
@@ -77,8 +81,11 @@ fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<f64> {
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
-fn bare_rapier_steps_per_second(name: &str, steps: usize, seed: u64) -> Result<f64> {
-    let cfg = scenario::load(name)?;
+fn bare_rapier_steps_per_second(
+    cfg: &limbs_sim::EnvConfig,
+    steps: usize,
+    seed: u64,
+) -> Result<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let terrain = Terrain::generate(&cfg.terrain, &mut rng);
     let mut world = physics::new_world(&cfg);
@@ -226,8 +233,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     println!("| scenario | limbs | limbs env steps/s (best) | (median) | bare Rapier steps/s (best) | limbs / bare |");
     println!("|---|---|---|---|---|---|");
+    if !args.overrides.is_empty() {
+        println!("overrides: {}\n", args.overrides.join(" "));
+    }
     for name in &args.scenarios {
-        let cfg = scenario::load(name)?;
+        let cfg = scenario::load(name)?.with_overrides(&args.overrides)?;
         let n = cfg.episode.num_limbs;
         let mut ours = Vec::new();
         for r in 0..args.repeats {
@@ -240,7 +250,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         } else {
             let mut bare = Vec::new();
             for r in 0..args.repeats {
-                bare.push(bare_rapier_steps_per_second(name, args.steps, r as u64)?);
+                bare.push(bare_rapier_steps_per_second(&cfg, args.steps, r as u64)?);
             }
             let (pb, _) = summarize(bare);
             (format!("{pb:.0}"), format!("{:.2}", best / pb))
@@ -253,7 +263,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     );
     println!("| threads | env steps/s (best) | speed-up |");
     println!("|---|---|---|");
-    let cfg = scenario::load("standup")?;
+    let cfg = scenario::load("standup")?.with_overrides(&args.overrides)?;
     let mut base = None;
     for &t in &args.threads {
         let mut results = Vec::new();
