@@ -88,7 +88,7 @@ fn bare_rapier_steps_per_second(
 ) -> Result<f64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let terrain = Terrain::generate(&cfg.terrain, &mut rng);
-    let mut world = physics::new_world(&cfg);
+    let mut world = physics::new_world(cfg);
     physics::insert_ground(&mut world, &terrain, cfg.world.friction);
     let n = cfg.episode.num_limbs;
     let side = cfg.episode.spawn_spacing * (n as f32).sqrt();
@@ -102,7 +102,7 @@ fn bare_rapier_steps_per_second(
                 0.15 + terrain.max_height().max(0.0),
             );
             let q = Rotation::from_rotation_arc(Vector::Z, Vector::X);
-            physics::insert_limb(&mut world, &cfg, i, p, q)
+            physics::insert_limb(&mut world, cfg, i, p, q)
         })
         .collect();
     let max = cfg.limb.max_torque;
