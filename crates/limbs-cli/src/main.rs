@@ -127,6 +127,16 @@ enum Command {
         #[arg(long, default_value = "episode.html")]
         out: String,
     },
+    /// Training curves of every run under a models tree (<task>/<method>/seed<k>/): one panel
+    /// per task, mean over seeds with a shaded band; writes training-curves.{png,svg,csv}.
+    Plot {
+        /// Root of the models tree.
+        #[arg(long, default_value = "models")]
+        models: String,
+        /// Output folder.
+        #[arg(long, default_value = "results")]
+        out: String,
+    },
     /// Render a recorded episode to a GIF, PNG or MP4 with the deterministic software renderer.
     Render(viewing::RenderArgs),
     /// Measure simulation throughput (single thread and batch scaling).
@@ -213,6 +223,7 @@ fn run(cli: Cli) -> Result<()> {
             anyhow::bail!("--record needs --model (use `limbs record --policy ...` for hand-written policies)")
         }
         Command::Replay { episode, out } => viewing::replay(&episode, &out),
+        Command::Plot { models, out } => training::plot(&models, &out),
         Command::Render(args) => viewing::render(&args),
         Command::Bench(args) => bench::run(&args),
     }

@@ -214,3 +214,20 @@ pub fn record_model(
     );
     Ok(())
 }
+
+/// `limbs plot`: the training curves of a models tree, with the last evaluation per method.
+pub fn plot(models: &str, out: &str) -> Result<()> {
+    let tasks = limbs_train::compare::training_curves(Path::new(models), Path::new(out))?;
+    for (task, curves) in &tasks {
+        for c in curves {
+            if let Some(&(step, mean, band)) = c.points.last() {
+                println!(
+                    "{task} / {} ({} seed(s)): last evaluation at {step} env steps: {mean:.3} ± {band:.3} limb lengths",
+                    c.method, c.seeds
+                );
+            }
+        }
+    }
+    println!("wrote {out}/training-curves.png, .svg and .csv");
+    Ok(())
+}

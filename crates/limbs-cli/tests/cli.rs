@@ -223,3 +223,25 @@ fn record_replay_and_render_produce_viewable_files() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn plot_draws_the_shipped_models_training_curves() {
+    let dir = std::env::temp_dir().join(format!("limbs-cli-plot-{}", std::process::id()));
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models");
+    let out = limbs(&["plot", "--models", models, "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("standup / dgn"), "{text}");
+    let png = std::fs::read(dir.join("training-curves.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+    let csv = std::fs::read_to_string(dir.join("training-curves.csv")).unwrap();
+    assert!(
+        csv.lines().any(|l| l.starts_with("standup,dgn,1,")),
+        "{csv}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

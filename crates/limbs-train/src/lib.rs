@@ -6,6 +6,7 @@
 //! ([`checkpoint`]) and plot ([`plot`]). Configuration lives in [`config`].
 
 pub mod checkpoint;
+pub mod compare;
 pub mod config;
 pub mod evaluate;
 pub mod gae;

@@ -246,3 +246,55 @@ fn replay_page_embeds_the_episode_and_the_viewer() {
     );
     assert!(!page.contains("<script src"), "no external scripts");
 }
+
+/// With ffmpeg installed an MP4 comes out with one video frame per drawn frame; without it,
+/// a clear error that names ffmpeg.
+#[test]
+fn mp4_through_ffmpeg_or_a_clear_error() {
+    let data = fixture();
+    let dir = std::env::temp_dir().join(format!("limbs-mp4-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("tiny.mp4");
+    let opts = RenderOptions {
+        width: 64,
+        height: 48,
+        every: 2,
+        ..Default::default()
+    };
+    let have_ffmpeg = std::process::Command::new("ffmpeg")
+        .arg("-version")
+        .output()
+        .is_ok();
+    match render_episode(&data, opts, out.to_str().unwrap()) {
+        Ok(frames) => {
+            assert!(have_ffmpeg);
+            assert_eq!(frames, 21);
+            let bytes = std::fs::read(&out).unwrap();
+            assert_eq!(&bytes[4..8], b"ftyp", "an MP4 container");
+            if let Ok(probe) = std::process::Command::new("ffprobe")
+                .args([
+                    "-v",
+                    "error",
+                    "-count_frames",
+                    "-show_entries",
+                    "stream=nb_read_frames",
+                    "-of",
+                    "csv=p=0",
+                ])
+                .arg(&out)
+                .output()
+            {
+                assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "21");
+            }
+        }
+        Err(ViewerError::Encode {
+            format: "mp4",
+            message,
+        }) => {
+            assert!(!have_ffmpeg, "ffmpeg is installed but failed: {message}");
+            assert!(message.contains("ffmpeg"), "{message}");
+        }
+        Err(e) => panic!("unexpected error {e}"),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

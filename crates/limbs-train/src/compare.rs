@@ -1,0 +1,288 @@
+//! Training curves of many runs side by side: the models tree
+//! `<root>/<task>/<method>/seed<k>/eval.jsonl` → one panel per task, one line per method
+//! (mean over seeds of the periodic evaluation's normalised score, shaded band: ± the
+//! standard deviation over seeds, or over evaluation episodes when there is one seed).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::metrics::{read_jsonl, EvalRow};
+use crate::{io_err, TrainError};
+
+/// The evaluation log of one run.
+#[derive(Debug, Clone)]
+pub struct RunCurve {
+    /// Task folder name (`standup`, `standup-wind`, `locomotion`).
+    pub task: String,
+    /// Method folder name (`dgn`, `monolithic-dynamic`, ...).
+    pub method: String,
+    /// Seed folder name (`seed0`, ...).
+    pub seed: String,
+    /// The run's periodic evaluations.
+    pub evals: Vec<EvalRow>,
+}
+
+/// One method's curve on one task: steps, mean and band half-width (limb lengths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MethodCurve {
+    /// Method name.
+    pub method: String,
+    /// Number of seeds behind the curve.
+    pub seeds: usize,
+    /// `(env steps, mean normalised score, band half-width)`, at steps every seed evaluated.
+    pub points: Vec<(usize, f64, f64)>,
+}
+
+/// Finds every `<root>/<task>/<method>/<seed>/eval.jsonl`, sorted by path.
+pub fn discover(root: &Path) -> Result<Vec<RunCurve>, TrainError> {
+    let mut runs = Vec::new();
+    let dirs = |p: &Path| -> Result<Vec<PathBuf>, TrainError> {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+            .map_err(|e| io_err(p, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        v.sort();
+        Ok(v)
+    };
+    let name = |p: &Path| {
+        p.file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
+    for task in dirs(root)? {
+        for method in dirs(&task)? {
+            for seed in dirs(&method)? {
+                let log = seed.join("eval.jsonl");
+                if log.exists() {
+                    runs.push(RunCurve {
+                        task: name(&task),
+                        method: name(&method),
+                        seed: name(&seed),
+                        evals: read_jsonl(&log)?,
+                    });
+                }
+            }
+        }
+    }
+    Ok(runs)
+}
+
+/// Groups runs by task, then method, averaging over seeds at the steps all seeds share.
+pub fn method_curves(runs: &[RunCurve]) -> BTreeMap<String, Vec<MethodCurve>> {
+    let mut by: BTreeMap<(String, String), Vec<&RunCurve>> = BTreeMap::new();
+    for r in runs {
+        by.entry((r.task.clone(), r.method.clone()))
+            .or_default()
+            .push(r);
+    }
+    let mut out: BTreeMap<String, Vec<MethodCurve>> = BTreeMap::new();
+    for ((task, method), seeds) in by {
+        let mut at: BTreeMap<usize, Vec<&EvalRow>> = BTreeMap::new();
+        for s in &seeds {
+            for e in &s.evals {
+                at.entry(e.global_step).or_default().push(e);
+            }
+        }
+        let points = at
+            .into_iter()
+            .filter(|(_, rows)| rows.len() == seeds.len())
+            .map(|(step, rows)| {
+                let k = rows.len() as f64;
+                let mean = rows.iter().map(|r| r.normalized_mean).sum::<f64>() / k;
+                let band = if rows.len() == 1 {
+                    rows[0].normalized_std
+                } else {
+                    (rows
+                        .iter()
+                        .map(|r| (r.normalized_mean - mean).powi(2))
+                        .sum::<f64>()
+                        / k)
+                        .sqrt()
+                };
+                (step, mean, band)
+            })
+            .collect();
+        out.entry(task).or_default().push(MethodCurve {
+            method,
+            seeds: seeds.len(),
+            points,
+        });
+    }
+    out
+}
+
+fn plot_err(e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io {
+        path: "training-curves".into(),
+        message: e.to_string(),
+    }
+}
+
+/// Colour of a method, stable across figures.
+fn method_color(method: &str) -> RGBColor {
+    match method {
+        "dgn" => RGBColor(214, 39, 40),
+        "dgn-nomsg" => RGBColor(255, 127, 14),
+        "dgn-static" => RGBColor(148, 103, 189),
+        "dgn-topdown" => RGBColor(140, 86, 75),
+        "dgn-both" => RGBColor(227, 119, 194),
+        "monolithic-dynamic" => RGBColor(31, 119, 180),
+        "monolithic-fixed" => RGBColor(44, 160, 44),
+        _ => RGBColor(90, 90, 90),
+    }
+}
+
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    tasks: &BTreeMap<String, Vec<MethodCurve>>,
+) -> Result<(), TrainError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(plot_err)?;
+    let panels = root.split_evenly((1, tasks.len().max(1)));
+    for (area, (task, curves)) in panels.into_iter().zip(tasks) {
+        let x_max = curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.0))
+            .max()
+            .unwrap_or(1)
+            .max(1) as f64;
+        let y_max = curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.1 + p.2))
+            .fold(0.5f64, f64::max)
+            * 1.1;
+        let mut chart = ChartBuilder::on(&area)
+            .caption(task, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("env steps")
+            .y_desc("evaluation score (limb lengths)")
+            .x_label_formatter(&|x| format!("{:.0}M", x / 1e6))
+            .draw()
+            .map_err(plot_err)?;
+        for c in curves {
+            let color = method_color(&c.method);
+            let band: Vec<(f64, f64)> = c
+                .points
+                .iter()
+                .map(|p| (p.0 as f64, p.1 + p.2))
+                .chain(
+                    c.points
+                        .iter()
+                        .rev()
+                        .map(|p| (p.0 as f64, (p.1 - p.2).max(0.0))),
+                )
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(band, color.mix(0.15))))
+                .map_err(plot_err)?;
+            chart
+                .draw_series(LineSeries::new(
+                    c.points.iter().map(|p| (p.0 as f64, p.1)),
+                    color.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(format!(
+                    "{} ({} seed{})",
+                    c.method,
+                    c.seeds,
+                    if c.seeds == 1 { "" } else { "s" }
+                ))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(plot_err)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// Writes `<out>/training-curves.{png,svg,csv}` for the runs under `root`; returns the curves.
+pub fn training_curves(
+    root: &Path,
+    out: &Path,
+) -> Result<BTreeMap<String, Vec<MethodCurve>>, TrainError> {
+    let runs = discover(root)?;
+    if runs.is_empty() {
+        return Err(TrainError::Io {
+            path: root.display().to_string(),
+            message: "no <task>/<method>/<seed>/eval.jsonl under it".into(),
+        });
+    }
+    let tasks = method_curves(&runs);
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
+    crate::plot::register_font();
+    let w = 620 * tasks.len().max(1) as u32;
+    let png = out.join("training-curves.png");
+    draw(
+        BitMapBackend::new(&png, (w, 480)).into_drawing_area(),
+        &tasks,
+    )?;
+    let svg = out.join("training-curves.svg");
+    draw(SVGBackend::new(&svg, (w, 480)).into_drawing_area(), &tasks)?;
+    let mut csv = String::from("task,method,seeds,global_step,normalized_mean,band\n");
+    for (task, curves) in &tasks {
+        for c in curves {
+            for p in &c.points {
+                csv.push_str(&format!(
+                    "{task},{},{},{},{},{}\n",
+                    c.method, c.seeds, p.0, p.1, p.2
+                ));
+            }
+        }
+    }
+    let path = out.join("training-curves.csv");
+    std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
+    Ok(tasks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(step: usize, mean: f64, std: f64) -> EvalRow {
+        EvalRow {
+            global_step: step,
+            normalized_mean: mean,
+            normalized_std: std,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn seeds_are_averaged_at_shared_steps() {
+        let run = |seed: &str, evals| RunCurve {
+            task: "standup".into(),
+            method: "dgn".into(),
+            seed: seed.into(),
+            evals,
+        };
+        let runs = vec![
+            run("seed0", vec![row(100, 1.0, 0.1), row(200, 2.0, 0.1)]),
+            run("seed1", vec![row(100, 3.0, 0.1)]),
+        ];
+        let t = method_curves(&runs);
+        let c = &t["standup"][0];
+        assert_eq!(c.seeds, 2);
+        assert_eq!(c.points, vec![(100, 2.0, 1.0)]); // step 200 lacks seed1
+        let single = method_curves(&runs[..1]);
+        assert_eq!(single["standup"][0].points[1], (200, 2.0, 0.1));
+    }
+}
