@@ -6,27 +6,6 @@ use serde::Serialize;
 
 use crate::error::{ViewerError, ViewerResult};
 
-/// The ground of the episode, as in the recording's `terrain` (metres, world frame).
-#[derive(Debug, Clone, Serialize)]
-pub struct ReplayTerrain {
-    /// Edge of a square tile (m).
-    pub tile_size: f32,
-    /// X (m) of the grid corner with the smallest x.
-    pub x_min: f32,
-    /// Y (m) of the grid corner with the smallest y.
-    pub y_min: f32,
-    /// Tiles along X.
-    pub tiles_x: usize,
-    /// Tiles along Y.
-    pub tiles_y: usize,
-    /// Tile tops (m, world Z), row-major `iy * tiles_x + ix`; `None` is a hole.
-    pub heights: Vec<Option<f32>>,
-    /// Z (m) of the pit floor under holes.
-    pub pit_floor: f32,
-    /// Height (m) above the highest tile of the walls along the grid's edges; 0 for none.
-    pub edge_wall_height: f32,
-}
-
 /// One episode as flat arrays indexed `frame * limbs + limb` (times 3 or 4 components).
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplayData {
@@ -46,8 +25,8 @@ pub struct ReplayData {
     pub water: bool,
     /// Whether gusts blow.
     pub wind: bool,
-    /// The ground.
-    pub terrain: ReplayTerrain,
+    /// The ground, as in the recording (tile tops, holes, pit floor, edge walls; metres).
+    pub terrain: limbs_sim::Terrain,
     /// Number of frames (frame 0: after the reset).
     pub frames: usize,
     /// Number of limbs.
@@ -94,16 +73,7 @@ impl ReplayData {
             limb: rec.limb,
             water: rec.water,
             wind: rec.wind,
-            terrain: ReplayTerrain {
-                tile_size: rec.terrain.tile_size,
-                x_min: rec.terrain.x_min,
-                y_min: rec.terrain.y_min,
-                tiles_x: rec.terrain.tiles_x,
-                tiles_y: rec.terrain.tiles_y,
-                heights: rec.terrain.heights.clone(),
-                pit_floor: rec.terrain.pit_floor,
-                edge_wall_height: rec.terrain.edge_wall_height,
-            },
+            terrain: rec.terrain.clone(),
             frames,
             limbs,
             pos: Vec::with_capacity(frames * limbs * 3),
