@@ -4,6 +4,7 @@
 
 mod bench;
 mod episodes;
+mod suite;
 mod training;
 mod viewing;
 
@@ -137,6 +138,9 @@ enum Command {
         #[arg(long, default_value = "results")]
         out: String,
     },
+    /// The paper's Tables 1 and 2: every (model, scenario) pair of a models tree, evaluated
+    /// and written as Markdown, CSV and JSON.
+    Suite(suite::SuiteArgs),
     /// Render a recorded episode to a GIF, PNG or MP4 with the deterministic software renderer.
     Render(viewing::RenderArgs),
     /// Measure simulation throughput (single thread and batch scaling).
@@ -224,6 +228,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Replay { episode, out } => viewing::replay(&episode, &out),
         Command::Plot { models, out } => training::plot(&models, &out),
+        Command::Suite(args) => suite::run(&args),
         Command::Render(args) => viewing::render(&args),
         Command::Bench(args) => bench::run(&args),
     }

@@ -245,3 +245,45 @@ fn plot_draws_the_shipped_models_training_curves() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn suite_writes_both_tables_deterministically() {
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models");
+    let base = std::env::temp_dir().join(format!("limbs-cli-suite-{}", std::process::id()));
+    let run = |name: &str| {
+        let out = base.join(name);
+        let o = limbs(&[
+            "suite",
+            "--models",
+            models,
+            "--out",
+            out.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--steps",
+            "30",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (
+            std::fs::read_to_string(out.join("table1.md")).unwrap(),
+            std::fs::read_to_string(out.join("table2.md")).unwrap(),
+            std::fs::read_to_string(out.join("results.csv")).unwrap(),
+        )
+    };
+    let a = run("a");
+    let b = run("b");
+    assert_eq!(a.2, b.2, "same models, same seeds, same results");
+    assert_eq!(a.0.replace("/a", ""), b.0.replace("/b", ""));
+    assert!(a.0.contains("| Standing Up (training: `standup`) |"));
+    assert!(a
+        .1
+        .contains("Strong Winds (zero-shot: `standup-strong-winds`)"));
+    // A monolithic policy cannot take 12 limbs.
+    assert!(
+        a.2.lines()
+            .any(|l| l.starts_with("standup,monolithic-dynamic,seed0,standup-more,,")),
+        "{}",
+        a.2
+    );
+    std::fs::remove_dir_all(&base).ok();
+}

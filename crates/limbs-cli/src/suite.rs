@@ -1,0 +1,422 @@
+//! `limbs suite`: the paper's Tables 1 and 2 from a models tree. Every (model, scenario)
+//! pair is evaluated (50 episodes of 1200 steps by default, the paper's protocol), then the
+//! rows are written as Markdown tables with the percentage of training performance
+//! retained, and the same data as CSV and JSON.
+//!
+//! A model of a fixed-body method (`monolithic-fixed`, `dgn-static`) is evaluated with its
+//! training overrides (`episode.morphology=chain`) applied on top of each test scenario; a
+//! monolithic policy on a scenario with another limb count is `n/a`. Evaluation seeds are
+//! fixed, so the suite is deterministic: rerunning it gives the same tables.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use limbs_train::evaluate::{evaluate, mean_std, EvalSpec};
+use limbs_train::trainer::load_model;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// One section of a table: a training task, its training scenario and its zero-shot rows.
+struct Section {
+    task: &'static str,
+    title: &'static str,
+    training: (&'static str, &'static str),
+    zero_shot: &'static [(&'static str, &'static str)],
+}
+
+/// Table 1 of the paper: zero-shot generalisation to the number of limbs.
+const TABLE1: &[Section] = &[
+    Section {
+        task: "standup",
+        title: "Standing Up Task",
+        training: ("Standing Up", "standup"),
+        zero_shot: &[
+            ("More (2x) Limbs", "standup-more"),
+            ("Fewer (.5x) Limbs", "standup-fewer"),
+        ],
+    },
+    Section {
+        task: "standup-wind",
+        title: "Standing Up in the Wind Task",
+        training: ("Stand-Up in Wind", "standup-wind"),
+        zero_shot: &[("2x Limbs + (S)Wind", "standup-wind-more")],
+    },
+    Section {
+        task: "locomotion",
+        title: "Locomotion Task",
+        training: ("Locomotion", "locomotion"),
+        zero_shot: &[
+            ("More (2x) Limbs", "locomotion-more"),
+            ("Fewer (.5x) Limbs", "locomotion-fewer"),
+        ],
+    },
+];
+
+/// Table 2 of the paper: zero-shot generalisation to novel environments.
+const TABLE2: &[Section] = &[
+    Section {
+        task: "standup",
+        title: "Standing Up Task",
+        training: ("Standing Up", "standup"),
+        zero_shot: &[
+            ("Water + 2x Limbs", "standup-water-more"),
+            ("Winds", "standup-winds"),
+            ("Strong Winds", "standup-strong-winds"),
+        ],
+    },
+    Section {
+        task: "standup-wind",
+        title: "Standing Up in the Wind Task",
+        training: ("Stand-Up in Wind", "standup-wind"),
+        zero_shot: &[
+            ("(S)trong Wind", "standup-wind-strong"),
+            ("Water+2x+SWd", "standup-wind-water-more-strong"),
+        ],
+    },
+    Section {
+        task: "locomotion",
+        title: "Locomotion Task",
+        training: ("Locomotion", "locomotion"),
+        zero_shot: &[
+            ("Water + 2x Limbs", "locomotion-water-more"),
+            ("Hurdles", "locomotion-hurdles"),
+            ("Gaps in Terrain", "locomotion-gaps"),
+            ("Bi-modal Bumps", "locomotion-bimodal"),
+            ("Stairs", "locomotion-stairs"),
+            ("Inside Valley", "locomotion-valley"),
+        ],
+    },
+];
+
+/// Column order of the tables (methods not present are left out).
+const METHODS: &[&str] = &[
+    "dgn",
+    "dgn-nomsg",
+    "dgn-topdown",
+    "dgn-both",
+    "monolithic-dynamic",
+    "monolithic-fixed",
+    "dgn-static",
+];
+
+/// Options of `limbs suite`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SuiteArgs {
+    /// Root of the models tree (`<task>/<method>/seed<k>/`).
+    #[arg(long, default_value = "models")]
+    models: String,
+    /// Output folder for table1.md, table2.md, results.csv and results.json.
+    #[arg(long, default_value = "results")]
+    out: String,
+    /// Episodes per (model, scenario) pair.
+    #[arg(long, default_value_t = 50)]
+    episodes: usize,
+    /// Steps per episode (the paper's test length).
+    #[arg(long, default_value_t = 1200)]
+    steps: usize,
+    /// Seed of the first evaluation episode (episode k of a batch: its own stream).
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
+    /// Sample actions instead of acting with the mean torques and thresholded link
+    /// decisions (the default, as in the PPO code the paper built on).
+    #[arg(long)]
+    sampled: bool,
+    /// Evaluations run at once (each is a batch of `episodes` arenas).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+}
+
+/// One evaluated (model, scenario) pair.
+#[derive(Debug, Clone, Serialize)]
+struct Cell {
+    task: String,
+    method: String,
+    seed: String,
+    scenario: String,
+    /// `None` when the policy cannot run the scenario (monolithic, other limb count).
+    normalized: Option<Stats>,
+    raw: Option<Stats>,
+    mean_assembly_size: Option<f64>,
+    note: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+struct Stats {
+    mean: f64,
+    std: f64,
+}
+
+fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
+    let mut out = Vec::new();
+    for &method in METHODS {
+        let dir = root.join(task).join(method);
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        let mut seeds: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_dir())
+            .collect();
+        seeds.sort();
+        for s in seeds {
+            let name = s.file_name().unwrap().to_string_lossy().into_owned();
+            out.push((method.to_string(), name, s));
+        }
+    }
+    out
+}
+
+fn evaluate_pair(
+    model: &Path,
+    scenario: &str,
+    args: &SuiteArgs,
+) -> Result<(Option<(Stats, Stats, f64)>, Option<String>)> {
+    let loaded = load_model(model).with_context(|| format!("loading {}", model.display()))?;
+    let cfg = limbs_sim::scenario::load(scenario)?
+        .with_overrides(&loaded.meta.config.env.overrides)
+        .with_context(|| format!("{scenario} with the model's training overrides"))?;
+    let n = cfg.episode.num_limbs;
+    if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
+        return Ok((
+            None,
+            Some(format!(
+                "monolithic on {} limbs, scenario has {n}",
+                loaded.policy.num_limbs()
+            )),
+        ));
+    }
+    let spec = EvalSpec {
+        episodes: args.episodes,
+        steps: args.steps,
+        seed: args.seed,
+        deterministic: !args.sampled,
+    };
+    let r = evaluate(
+        &loaded.policy,
+        &loaded.obs_rms,
+        &cfg,
+        spec,
+        &limbs_policy::cpu(),
+    )?;
+    let (nm, ns) = mean_std(&r.normalized);
+    let (sm, ss) = mean_std(&r.scores);
+    let (am, _) = mean_std(&r.assembly_sizes);
+    let note = (r.unstable > 0).then(|| format!("{} unstable episodes", r.unstable));
+    Ok((
+        Some((Stats { mean: nm, std: ns }, Stats { mean: sm, std: ss }, am)),
+        note,
+    ))
+}
+
+/// Mean and std over seeds of the per-seed means (with one seed: its std over episodes).
+fn over_seeds(cells: &[&Cell]) -> Option<(f64, f64, f64, usize)> {
+    let vals: Vec<&Cell> = cells
+        .iter()
+        .copied()
+        .filter(|c| c.normalized.is_some())
+        .collect();
+    if vals.is_empty() {
+        return None;
+    }
+    let norm: Vec<f64> = vals.iter().map(|c| c.normalized.unwrap().mean).collect();
+    let raw: Vec<f64> = vals.iter().map(|c| c.raw.unwrap().mean).collect();
+    let (m, s) = mean_std(&norm);
+    let s = if vals.len() == 1 {
+        vals[0].normalized.unwrap().std
+    } else {
+        s
+    };
+    Some((m, s, mean_std(&raw).0, vals.len()))
+}
+
+fn write_table(
+    path: &Path,
+    title: &str,
+    sections: &[Section],
+    cells: &[Cell],
+    args: &SuiteArgs,
+) -> Result<()> {
+    let mut md = format!(
+        "# {title}\n\nGenerated by `limbs suite --models {} --out {}` ({} episodes x {} steps per cell, {} actions, evaluation seed {}).\n\
+         Each cell: normalised score (limb lengths: stand-up = mean top height per step, locomotion = distance) as mean ± std over seeds \
+         of the per-seed mean over episodes (with one seed: ± std over its episodes), the raw score in brackets, and the percentage of the training-environment score retained. \
+         `n/a`: a monolithic policy cannot take another limb count; `-`: no model.\n",
+        args.models,
+        args.out,
+        args.episodes,
+        args.steps,
+        if args.sampled { "sampled" } else { "deterministic (mean)" },
+        args.seed
+    );
+    for sec in sections {
+        let methods: Vec<&str> = METHODS
+            .iter()
+            .copied()
+            .filter(|m| cells.iter().any(|c| c.task == sec.task && c.method == *m))
+            .collect();
+        md.push_str(&format!("\n## {}\n\n| environment |", sec.title));
+        if methods.is_empty() {
+            md.push_str(" (no models) |\n|---|---|\n");
+        } else {
+            for m in &methods {
+                md.push_str(&format!(" {m} |"));
+            }
+            md.push_str(&format!("\n|---|{}\n", "---|".repeat(methods.len())));
+        }
+        let cell_of = |m: &str, scen: &str| -> Vec<&Cell> {
+            cells
+                .iter()
+                .filter(|c| c.task == sec.task && c.method == m && c.scenario == scen)
+                .collect()
+        };
+        let rows = std::iter::once((sec.training.0, sec.training.1, true))
+            .chain(sec.zero_shot.iter().map(|&(l, s)| (l, s, false)));
+        for (label, scen, training) in rows {
+            let kind = if training { "training" } else { "zero-shot" };
+            md.push_str(&format!("| {label} ({kind}: `{scen}`) |"));
+            if methods.is_empty() {
+                md.push_str(" - |");
+            }
+            for m in &methods {
+                let here = cell_of(m, scen);
+                let text = match over_seeds(&here) {
+                    None if here.is_empty() => "-".to_string(),
+                    None => "n/a".to_string(),
+                    Some((mean, std, raw, k)) => {
+                        let base = over_seeds(&cell_of(m, sec.training.1)).map(|b| b.0);
+                        let pct = match (training, base) {
+                            (false, Some(b)) if b.abs() > 1e-9 => {
+                                format!(" ({:.0}%)", 100.0 * mean / b)
+                            }
+                            _ => String::new(),
+                        };
+                        format!(
+                            "{mean:.3} ± {std:.3} [{raw:.0}]{pct}{}",
+                            if k > 1 {
+                                format!(" ({k} seeds)")
+                            } else {
+                                String::new()
+                            }
+                        )
+                    }
+                };
+                md.push_str(&format!(" {text} |"));
+            }
+            md.push('\n');
+        }
+    }
+    std::fs::write(path, md).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Runs the suite.
+pub fn run(args: &SuiteArgs) -> Result<()> {
+    if args.episodes == 0 || args.steps == 0 || args.jobs == 0 {
+        anyhow::bail!("--episodes, --steps and --jobs must be at least 1");
+    }
+    let root = Path::new(&args.models);
+    // Every distinct (task, model, scenario) pair of both tables.
+    let mut jobs: BTreeMap<(String, String, String, String), PathBuf> = BTreeMap::new();
+    for sec in TABLE1.iter().chain(TABLE2) {
+        for (method, seed, dir) in models_of(root, sec.task) {
+            for scen in std::iter::once(sec.training.1).chain(sec.zero_shot.iter().map(|z| z.1)) {
+                jobs.insert(
+                    (sec.task.into(), method.clone(), seed.clone(), scen.into()),
+                    dir.clone(),
+                );
+            }
+        }
+    }
+    if jobs.is_empty() {
+        anyhow::bail!(
+            "no models under {} (expected <task>/<method>/seed<k>/)",
+            root.display()
+        );
+    }
+    let bar = ProgressBar::new(jobs.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
+            .expect("template"),
+    );
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs)
+        .build()?;
+    let done = Mutex::new(Vec::new());
+    let list: Vec<_> = jobs.into_iter().collect();
+    pool.install(|| {
+        list.par_iter()
+            .try_for_each(|((task, method, seed, scen), dir)| -> Result<()> {
+                let (r, note) = evaluate_pair(dir, scen, args)?;
+                let cell = Cell {
+                    task: task.clone(),
+                    method: method.clone(),
+                    seed: seed.clone(),
+                    scenario: scen.clone(),
+                    normalized: r.map(|x| x.0),
+                    raw: r.map(|x| x.1),
+                    mean_assembly_size: r.map(|x| x.2),
+                    note,
+                };
+                bar.set_message(format!("{task}/{method}/{seed} on {scen}"));
+                bar.inc(1);
+                done.lock().unwrap().push(cell);
+                Ok(())
+            })
+    })?;
+    bar.finish_and_clear();
+    let mut cells = done.into_inner().unwrap();
+    cells.sort_by(|a, b| {
+        (&a.task, &a.method, &a.seed, &a.scenario).cmp(&(&b.task, &b.method, &b.seed, &b.scenario))
+    });
+    let out = Path::new(&args.out);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    write_table(
+        &out.join("table1.md"),
+        "Table 1: zero-shot generalisation to the number of limbs",
+        TABLE1,
+        &cells,
+        args,
+    )?;
+    write_table(
+        &out.join("table2.md"),
+        "Table 2: zero-shot generalisation to novel environments",
+        TABLE2,
+        &cells,
+        args,
+    )?;
+    let mut csv = String::from("task,method,seed,scenario,normalized_mean,normalized_std,raw_mean,raw_std,mean_assembly_size,note\n");
+    for c in &cells {
+        let f = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{}\n",
+            c.task,
+            c.method,
+            c.seed,
+            c.scenario,
+            f(c.normalized.map(|s| s.mean)),
+            f(c.normalized.map(|s| s.std)),
+            f(c.raw.map(|s| s.mean)),
+            f(c.raw.map(|s| s.std)),
+            f(c.mean_assembly_size),
+            c.note.clone().unwrap_or_default()
+        ));
+    }
+    std::fs::write(out.join("results.csv"), csv)?;
+    let json = serde_json::json!({
+        "episodes": args.episodes, "steps": args.steps, "seed": args.seed,
+        "actions": if args.sampled { "sampled" } else { "deterministic" },
+        "cells": cells,
+    });
+    std::fs::write(
+        out.join("results.json"),
+        serde_json::to_string_pretty(&json)?,
+    )?;
+    println!(
+        "{} evaluations -> {}/table1.md, table2.md, results.csv, results.json",
+        cells.len(),
+        args.out
+    );
+    Ok(())
+}
