@@ -273,7 +273,10 @@ fn suite_writes_both_tables_deterministically() {
     let a = run("a");
     let b = run("b");
     assert_eq!(a.2, b.2, "same models, same seeds, same results");
-    assert_eq!(a.0.replace("/a", ""), b.0.replace("/b", ""));
+    // The tables differ only in the --out path quoted in their header line.
+    let body = |t: &str| t.lines().skip(3).collect::<Vec<_>>().join("\n");
+    assert_eq!(body(&a.0), body(&b.0));
+    assert_eq!(body(&a.1), body(&b.1));
     assert!(a.0.contains("| Standing Up (training: `standup`) |"));
     assert!(a
         .1
