@@ -169,11 +169,11 @@ fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
     out
 }
 
-fn evaluate_pair(
-    model: &Path,
-    scenario: &str,
-    args: &SuiteArgs,
-) -> Result<(Option<(Stats, Stats, f64)>, Option<String>)> {
+/// Normalised and raw score and mean assembly size (`None`: the policy cannot run the
+/// scenario), and a note (unstable episodes, or why not).
+type PairResult = (Option<(Stats, Stats, f64)>, Option<String>);
+
+fn evaluate_pair(model: &Path, scenario: &str, args: &SuiteArgs) -> Result<PairResult> {
     let loaded = load_model(model).with_context(|| format!("loading {}", model.display()))?;
     let cfg = limbs_sim::scenario::load(scenario)?
         .with_overrides(&loaded.meta.config.env.overrides)
