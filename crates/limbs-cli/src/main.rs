@@ -8,6 +8,7 @@ mod suite;
 mod training;
 mod viewing;
 
+#[cfg(feature = "mimalloc")]
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
