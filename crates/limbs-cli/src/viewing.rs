@@ -1,7 +1,7 @@
 //! `limbs replay` and `limbs render`, and the shared "save a recording, maybe as HTML" step
 //! of `limbs record` and `limbs eval --record`.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use limbs_sim::record::Recording;
 use limbs_viewer::{render_episode, replay_html, CameraMode, RenderOptions, ReplayData};
 
@@ -107,18 +107,7 @@ pub fn render(args: &RenderArgs) -> Result<()> {
         fov_deg: args.fov,
         camera,
     };
-    if args.out.ends_with(".mp4") && which("ffmpeg").is_none() {
-        bail!("writing .mp4 needs ffmpeg on the PATH (apt install ffmpeg), or write .gif instead");
-    }
     let n = render_episode(&data, opts, &args.out)?;
     println!("rendered {n} frame(s) of {} to {}", args.episode, args.out);
     Ok(())
-}
-
-fn which(cmd: &str) -> Option<std::path::PathBuf> {
-    std::env::var_os("PATH").and_then(|paths| {
-        std::env::split_paths(&paths)
-            .map(|p| p.join(cmd))
-            .find(|p| p.is_file())
-    })
 }

@@ -191,18 +191,14 @@ impl Env {
 
     /// The state of the random stream when the current episode began: with the actions taken
     /// since, it determines the arena exactly (see [`Env::replay_episode`]).
-    pub fn episode_start(&self) -> EpisodeStart {
-        EpisodeStart::of(&self.episode_start)
+    pub fn episode_start(&self) -> RngState {
+        RngState::of(&self.episode_start)
     }
 
     /// Rebuilds an episode bit for bit: restarts it from `start` (an earlier
     /// [`Env::episode_start`]) and steps `actions` (`steps × num_limbs`, step-major) through
     /// it. Used to resume training exactly; errors if the actions end the episode early.
-    pub fn replay_episode(
-        &mut self,
-        start: &EpisodeStart,
-        actions: &[LimbAction],
-    ) -> SimResult<()> {
+    pub fn replay_episode(&mut self, start: &RngState, actions: &[LimbAction]) -> SimResult<()> {
         let n = self.cfg.episode.num_limbs;
         if !actions.len().is_multiple_of(n) {
             return Err(SimError::ActionCount {
@@ -825,10 +821,11 @@ fn to_vec(a: [f32; 3]) -> Vector {
     Vector::new(a[0], a[1], a[2])
 }
 
-/// Where an environment's random stream stood at the start of an episode (ChaCha8 key,
-/// stream and word position), serialisable so that checkpoints can rebuild the episode.
+/// The exact state of a ChaCha8 random stream (key, stream and word position), serialisable:
+/// checkpoints store where an arena's stream stood when its episode began
+/// ([`Env::episode_start`]) and the trainer's sampling and shuffling streams.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct EpisodeStart {
+pub struct RngState {
     /// The 256-bit ChaCha key.
     pub key: [u8; 32],
     /// The ChaCha stream.
@@ -837,7 +834,7 @@ pub struct EpisodeStart {
     pub word_pos: [u64; 2],
 }
 
-impl EpisodeStart {
+impl RngState {
     /// Captures the state of `rng`.
     pub fn of(rng: &ChaCha8Rng) -> Self {
         let pos = rng.get_word_pos();

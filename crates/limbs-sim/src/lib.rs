@@ -42,7 +42,7 @@ pub use config::{
     Actuation, EnvConfig, EpisodeConfig, LimbConfig, Morphology, Task, WaterConfig, WindConfig,
     WorldConfig,
 };
-pub use env::{Env, EpisodeStart, EpisodeStats, LimbAction, StepOutcome};
+pub use env::{Env, EpisodeStats, LimbAction, RngState, StepOutcome};
 pub use error::{SimError, SimResult};
 pub use graph::AssemblyGraph;
 pub use limb::LimbState;

@@ -504,42 +504,36 @@ impl Terrain {
     ///
     /// The grid is world-aligned, so the tile column of each grid column and the tile row of
     /// each grid row are found once (same arithmetic as [`Terrain::tile_at`], so the result
-    /// equals `height_at` point by point).
+    /// equals `height_at` point by point). Columns go in blocks of 64 to stay off the heap.
     pub fn sample_grid(&self, cx: f32, cy: f32, spacing: f32, side: usize, out: &mut [f32]) {
-        const MAX_SIDE: usize = 64;
+        const BLOCK: usize = 64;
         let half = (side as f32 - 1.0) * 0.5;
-        if side > MAX_SIDE {
-            for r in 0..side {
-                let y = cy + (r as f32 - half) * spacing;
-                for c in 0..side {
-                    let x = cx + (c as f32 - half) * spacing;
-                    out[r * side + c] = self.height_at(x, y);
+        for c0 in (0..side).step_by(BLOCK) {
+            let width = (side - c0).min(BLOCK);
+            // Tile column of each grid column of the block (usize::MAX: outside the grid).
+            let mut cols = [usize::MAX; BLOCK];
+            for (j, col) in cols[..width].iter_mut().enumerate() {
+                let c = c0 + j;
+                let fx = (cx + (c as f32 - half) * spacing - self.x_min) / self.tile_size;
+                if fx >= 0.0 && fx < self.tiles_x as f32 {
+                    *col = fx as usize;
                 }
             }
-            return;
-        }
-        // Tile column of each grid column (usize::MAX: outside the grid).
-        let mut cols = [usize::MAX; MAX_SIDE];
-        for (c, col) in cols.iter_mut().enumerate().take(side) {
-            let fx = (cx + (c as f32 - half) * spacing - self.x_min) / self.tile_size;
-            if fx >= 0.0 && fx < self.tiles_x as f32 {
-                *col = fx as usize;
-            }
-        }
-        for r in 0..side {
-            let fy = (cy + (r as f32 - half) * spacing - self.y_min) / self.tile_size;
-            let row = &mut out[r * side..(r + 1) * side];
-            if !(fy >= 0.0 && fy < self.tiles_y as f32) {
-                row.fill(self.pit_floor);
-                continue;
-            }
-            let base = fy as usize * self.tiles_x;
-            for (o, &ix) in row.iter_mut().zip(&cols[..side]) {
-                *o = if ix == usize::MAX {
-                    self.pit_floor
-                } else {
-                    self.heights[base + ix].unwrap_or(self.pit_floor)
-                };
+            for r in 0..side {
+                let fy = (cy + (r as f32 - half) * spacing - self.y_min) / self.tile_size;
+                let row = &mut out[r * side + c0..r * side + c0 + width];
+                if !(fy >= 0.0 && fy < self.tiles_y as f32) {
+                    row.fill(self.pit_floor);
+                    continue;
+                }
+                let base = fy as usize * self.tiles_x;
+                for (o, &ix) in row.iter_mut().zip(&cols[..width]) {
+                    *o = if ix == usize::MAX {
+                        self.pit_floor
+                    } else {
+                        self.heights[base + ix].unwrap_or(self.pit_floor)
+                    };
+                }
             }
         }
     }
@@ -693,24 +687,28 @@ mod tests {
     #[test]
     fn sample_grid_equals_height_at_point_by_point() {
         let t = gen(Generator::Gaps(GapsParams::default()));
-        let mut out = vec![0.0; 81];
-        // Centres inside, on edges and beyond the grid (rows and columns outside it).
-        for &(cx, cy) in &[
-            (0.3, 0.1),
-            (t.x_min + 0.05, 0.0),
-            (t.x_max() - 0.2, t.y_min + 0.4),
-            (t.x_max() + 0.9, 0.0),
-        ] {
-            t.sample_grid(cx, cy, 0.25, 9, &mut out);
-            for r in 0..9 {
-                for c in 0..9 {
-                    let x = cx + (c as f32 - 4.0) * 0.25;
-                    let y = cy + (r as f32 - 4.0) * 0.25;
-                    assert_eq!(
-                        out[r * 9 + c].to_bits(),
-                        t.height_at(x, y).to_bits(),
-                        "({cx}, {cy}) r{r} c{c}"
-                    );
+        // The observation's 9x9 grid, and one wider than a column block (64).
+        for side in [9usize, 70] {
+            let mut out = vec![0.0; side * side];
+            let half = (side as f32 - 1.0) * 0.5;
+            // Centres inside, on edges and beyond the grid (rows and columns outside it).
+            for &(cx, cy) in &[
+                (0.3, 0.1),
+                (t.x_min + 0.05, 0.0),
+                (t.x_max() - 0.2, t.y_min + 0.4),
+                (t.x_max() + 0.9, 0.0),
+            ] {
+                t.sample_grid(cx, cy, 0.25, side, &mut out);
+                for r in 0..side {
+                    for c in 0..side {
+                        let x = cx + (c as f32 - half) * 0.25;
+                        let y = cy + (r as f32 - half) * 0.25;
+                        assert_eq!(
+                            out[r * side + c].to_bits(),
+                            t.height_at(x, y).to_bits(),
+                            "side {side} ({cx}, {cy}) r{r} c{c}"
+                        );
+                    }
                 }
             }
         }

@@ -199,20 +199,25 @@ impl VecEnv {
         std::mem::take(&mut self.finished)
     }
 
-    /// Rebuilds environment `k`'s current episode from its start and the actions taken since
-    /// (see [`Env::replay_episode`]) and refreshes the batch buffers.
-    pub fn replay_episode(
+    /// Rebuilds every environment's current episode from its start and the actions taken
+    /// since (`starts[k]`, `actions[k]`: see [`Env::replay_episode`]), then refreshes the batch
+    /// buffers once.
+    pub fn replay_episodes(
         &mut self,
-        k: usize,
-        start: &crate::env::EpisodeStart,
-        actions: &[LimbAction],
+        starts: &[crate::env::RngState],
+        actions: &[Vec<LimbAction>],
     ) -> SimResult<()> {
-        let num_envs = self.envs.len();
-        let env = self
-            .envs
-            .get_mut(k)
-            .ok_or_else(|| SimError::invalid("env", k, &format!("0 to {}", num_envs - 1)))?;
-        env.replay_episode(start, actions)?;
+        let e = self.envs.len();
+        if starts.len() != e || actions.len() != e {
+            return Err(SimError::invalid(
+                "replayed num_envs",
+                starts.len(),
+                &format!("{e} (the batch's num_envs)"),
+            ));
+        }
+        for ((env, start), acts) in self.envs.iter_mut().zip(starts).zip(actions) {
+            env.replay_episode(start, acts)?;
+        }
         self.gather();
         Ok(())
     }

@@ -18,7 +18,7 @@ use crate::config::TrainConfig;
 use crate::normalize::{RewardScaler, RunningMeanStd};
 use crate::rollout::CollectorState;
 use crate::{io_err, TrainError};
-use limbs_sim::{EpisodeStart, LimbAction};
+use limbs_sim::{LimbAction, RngState};
 
 /// Everything in a checkpoint except tensors.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -47,13 +47,13 @@ pub struct CheckpointMeta {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResumeMeta {
     /// The action-sampling stream.
-    pub sampling_rng: EpisodeStart,
+    pub sampling_rng: RngState,
     /// The minibatch-shuffling stream.
-    pub shuffle_rng: EpisodeStart,
+    pub shuffle_rng: RngState,
     /// Per environment: where its random stream stood when its current episode began.
-    pub episode_starts: Vec<EpisodeStart>,
-    /// Per environment: steps of its current episode so far.
-    pub episode_steps: Vec<usize>,
+    pub episode_starts: Vec<RngState>,
+    /// Per environment: limb actions stored for its current episode (steps so far × limbs).
+    pub episode_actions: Vec<usize>,
 }
 
 /// Everything needed to continue a run exactly, besides the policy, optimiser and normalisers.
@@ -62,7 +62,7 @@ pub struct ResumeState {
     /// The collector's streams and arenas.
     pub collector: CollectorState,
     /// The minibatch-shuffling stream.
-    pub shuffle_rng: EpisodeStart,
+    pub shuffle_rng: RngState,
 }
 
 /// Bit of `resume.flags` for `link`.
@@ -126,7 +126,7 @@ pub fn save(
             sampling_rng: c.rng,
             shuffle_rng: r.shuffle_rng,
             episode_starts: c.episode_starts.clone(),
-            episode_steps: c.actions.iter().map(|a| a.len()).collect(),
+            episode_actions: c.actions.iter().map(|a| a.len()).collect(),
         });
         let all: Vec<&LimbAction> = c.actions.iter().flatten().collect();
         let torque: Vec<f32> = all.iter().flat_map(|a| a.torque).collect();
@@ -246,7 +246,7 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
                 .chunks_exact(4)
                 .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
                 .collect();
-            let total: usize = r.episode_steps.iter().sum();
+            let total: usize = r.episode_actions.iter().sum();
             if flags.data().len() != total || torque.len() != 3 * total {
                 return Err(err(format!(
                     "resume tensors hold {} actions, the metadata {total}",
@@ -263,7 +263,7 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
                     unlink: f & FLAG_UNLINK != 0,
                 });
             let actions = r
-                .episode_steps
+                .episode_actions
                 .iter()
                 .map(|&len| all.by_ref().take(len).collect())
                 .collect();

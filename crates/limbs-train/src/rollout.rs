@@ -128,9 +128,9 @@ pub struct Collector {
 #[derive(Debug, Clone, PartialEq)]
 pub struct CollectorState {
     /// The action-sampling random stream.
-    pub rng: limbs_sim::EpisodeStart,
+    pub rng: limbs_sim::RngState,
     /// Per environment: where its random stream stood when its current episode began.
-    pub episode_starts: Vec<limbs_sim::EpisodeStart>,
+    pub episode_starts: Vec<limbs_sim::RngState>,
     /// Per environment: the actions of its current episode so far (`steps × limbs`).
     pub actions: Vec<Vec<LimbAction>>,
 }
@@ -163,7 +163,7 @@ impl Collector {
     /// The state to save for an exact resume.
     pub fn state(&self) -> CollectorState {
         CollectorState {
-            rng: limbs_sim::EpisodeStart::of(&self.rng),
+            rng: limbs_sim::RngState::of(&self.rng),
             episode_starts: self.envs.envs().iter().map(|e| e.episode_start()).collect(),
             actions: self.history.clone(),
         }
@@ -172,18 +172,8 @@ impl Collector {
     /// Continues from a saved [`CollectorState`]: rebuilds every arena's current episode by
     /// replaying its actions and restores the sampling stream.
     pub fn restore(&mut self, state: &CollectorState) -> Result<(), limbs_sim::SimError> {
-        let e = self.envs.num_envs();
-        if state.episode_starts.len() != e || state.actions.len() != e {
-            return Err(limbs_sim::SimError::invalid(
-                "checkpoint num_envs",
-                state.episode_starts.len(),
-                &format!("{e} (the config's env.num_envs)"),
-            ));
-        }
-        for k in 0..e {
-            self.envs
-                .replay_episode(k, &state.episode_starts[k], &state.actions[k])?;
-        }
+        self.envs
+            .replay_episodes(&state.episode_starts, &state.actions)?;
         self.history = state.actions.clone();
         self.rng = state.rng.to_rng();
         Ok(())

@@ -314,7 +314,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             };
             let resume = checkpoint::ResumeState {
                 collector: collector.state(),
-                shuffle_rng: limbs_sim::EpisodeStart::of(&shuffle_rng),
+                shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),
             };
             checkpoint::save(
                 &ckpt_path,

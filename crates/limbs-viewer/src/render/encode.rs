@@ -143,7 +143,7 @@ impl Mp4Writer {
             .map_err(|e| {
                 enc_err(
                     "mp4",
-                    format!("could not start ffmpeg ({e}); install ffmpeg or write .gif"),
+                    format!("could not start ffmpeg ({e}); install ffmpeg (e.g. `apt install ffmpeg`) or write .gif"),
                 )
             })?;
         Ok(Self {
