@@ -102,7 +102,7 @@ fn bare_rapier_steps_per_second(
                 0.15 + terrain.max_height().max(0.0),
             );
             let q = Rotation::from_rotation_arc(Vector::Z, Vector::X);
-            physics::insert_limb(&mut world, cfg, i, p, q)
+            physics::insert_limb(&mut world, cfg, i, p, q).0
         })
         .collect();
     let max = cfg.limb.max_torque;

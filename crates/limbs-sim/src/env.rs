@@ -24,6 +24,7 @@ use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
 
 use crate::config::{Actuation, EnvConfig, Morphology, Task};
+use crate::contacts::ContactExclusions;
 use crate::error::{SimError, SimResult};
 use crate::graph::AssemblyGraph;
 use crate::limb::{dist2, point_segment_distance, segment_segment_distance, LimbState};
@@ -95,10 +96,11 @@ pub struct Env {
     world: PhysicsWorld,
     terrain: Terrain,
     bodies: Vec<RigidBodyHandle>,
+    colliders: Vec<ColliderHandle>,
     docks: Vec<Option<Dock>>,
     graph: AssemblyGraph,
-    /// Contact-disabling joints between siblings: (limb a, limb b, joint).
-    sibling_guards: Vec<(u32, u32, ImpulseJointHandle)>,
+    /// Pairs that may not touch: docked parent and child, siblings on one parent end.
+    exclusions: ContactExclusions,
     gusts: Vec<Gust>,
     applied_gusts: Vec<Option<Gust>>,
     states: Vec<LimbState>,
@@ -124,9 +126,10 @@ impl Env {
             world: physics::new_world(&cfg),
             terrain: Terrain::generate(&cfg.terrain, &mut ChaCha8Rng::seed_from_u64(seed)),
             bodies: Vec::with_capacity(n),
+            colliders: Vec::with_capacity(n),
             docks: vec![None; n],
             graph: AssemblyGraph::new(n),
-            sibling_guards: Vec::new(),
+            exclusions: ContactExclusions::new(n),
             gusts: vec![Gust::default(); n],
             applied_gusts: vec![None; n],
             states: vec![LimbState::default(); n],
@@ -157,14 +160,16 @@ impl Env {
         physics::insert_ground(&mut self.world, &self.terrain, self.cfg.world.friction);
         self.graph = AssemblyGraph::new(n);
         self.docks.iter_mut().for_each(|d| *d = None);
-        self.sibling_guards.clear();
+        self.exclusions.clear();
         self.gusts.iter_mut().for_each(|g| *g = Gust::default());
         self.applied_gusts.iter_mut().for_each(|g| *g = None);
         self.bodies.clear();
+        self.colliders.clear();
         let placements = self.spawn_placements();
         for (i, (p, q)) in placements.into_iter().enumerate() {
-            let h = physics::insert_limb(&mut self.world, &self.cfg, i, p, q);
-            self.bodies.push(h);
+            let (body, collider) = physics::insert_limb(&mut self.world, &self.cfg, i, p, q);
+            self.bodies.push(body);
+            self.colliders.push(collider);
         }
         if self.cfg.episode.morphology == Morphology::Chain {
             let half = 0.5 * self.cfg.limb.length;
@@ -177,6 +182,8 @@ impl Env {
                     true,
                 );
                 self.docks[k] = Some(dock);
+                self.exclusions
+                    .exclude(&mut self.world, &self.bodies, &self.colliders, k - 1, k);
                 self.graph.link(k - 1, k);
             }
         }
@@ -286,20 +293,18 @@ impl Env {
 
     fn apply_morphology(&mut self, actions: &[LimbAction]) {
         for (i, a) in actions.iter().enumerate() {
-            if a.unlink && self.graph.parent(i).is_some() {
-                if let Some(dock) = self.docks[i].take() {
-                    self.world.remove_impulse_joint(dock.joint);
-                }
-                let world = &mut self.world;
-                self.sibling_guards.retain(|&(a, b, h)| {
-                    let keep = a as usize != i && b as usize != i;
-                    if !keep {
-                        world.remove_impulse_joint(h);
-                    }
-                    keep
-                });
-                self.graph.unlink(i);
+            let Some(parent) = self.graph.parent(i).filter(|_| a.unlink) else {
+                continue;
+            };
+            if let Some(joint) = self.docks[i].take().and_then(|d| d.joint) {
+                self.world.remove_impulse_joint(joint);
             }
+            let (world, colliders) = (&mut self.world, &self.colliders);
+            self.exclusions.allow(world, colliders, parent, i);
+            for &sibling in self.graph.children(parent) {
+                self.exclusions.allow(world, colliders, sibling as usize, i);
+            }
+            self.graph.unlink(i);
         }
         let range = self.cfg.limb.magnet_range * self.cfg.limb.length;
         let half = 0.5 * self.cfg.limb.length;
@@ -313,13 +318,11 @@ impl Env {
             let dock =
                 physics::create_dock(&mut self.world, self.bodies[i], self.bodies[j], half, false);
             self.docks[j] = Some(dock);
+            let (world, bodies, colliders) = (&mut self.world, &self.bodies, &self.colliders);
+            self.exclusions.exclude(world, bodies, colliders, i, j);
             for &sibling in self.graph.children(i) {
-                let h = physics::insert_sibling_guard(
-                    &mut self.world,
-                    self.bodies[j],
-                    self.bodies[sibling as usize],
-                );
-                self.sibling_guards.push((j as u32, sibling, h));
+                self.exclusions
+                    .exclude(world, bodies, colliders, j, sibling as usize);
             }
             self.graph.link(i, j);
         }
@@ -527,6 +530,8 @@ impl Env {
         let hs = l.half_segment();
         let floor_reach = l.radius + TOUCH_TOLERANCE;
         let limb_reach = 2.0 * l.radius + TOUCH_TOLERANCE;
+        // A point farther than this from a limb's centre is out of its reach (exact bound).
+        let centre_reach2 = (hs + limb_reach) * (hs + limb_reach);
         let n = self.states.len();
         for i in 0..n {
             let (child_c, parent_c) = self.states[i].segment(hs);
@@ -537,7 +542,7 @@ impl Env {
                     continue;
                 }
                 for j in 0..n {
-                    if j == i {
+                    if j == i || dist2(c, self.states[j].position) > centre_reach2 {
                         continue;
                     }
                     let (a, b) = self.states[j].segment(hs);
@@ -851,5 +856,66 @@ impl RngState {
         rng.set_stream(self.stream);
         rng.set_word_pos(((self.word_pos[0] as u128) << 64) | self.word_pos[1] as u128);
         rng
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controllers::{Controller, RandomController};
+    use crate::scenario;
+
+    /// Runs random actions in a crowded arena of `n` limbs and checks, every step, that no
+    /// docked parent–child pair and no pair of siblings has an active contact, while other
+    /// limb pairs still do touch. Returns (sibling pairs seen, other limb contacts seen).
+    fn excluded_pairs_never_touch(n: usize) -> (usize, usize) {
+        let cfg = scenario::load("standup")
+            .unwrap()
+            .with_overrides(&[
+                format!("episode.num_limbs={n}"),
+                "episode.spawn_spacing=0.8".into(),
+            ])
+            .unwrap();
+        let mut env = Env::new(cfg, 3).unwrap();
+        let mut policy = RandomController::new(4);
+        policy.p_link = 0.3;
+        let mut actions = vec![LimbAction::default(); n];
+        let (mut siblings_seen, mut others_touching) = (0, 0);
+        for _ in 0..400 {
+            policy.act(&env, &mut actions);
+            env.step(&actions).unwrap();
+            let touching = |a: usize, b: usize| {
+                env.world
+                    .narrow_phase
+                    .contact_pair(env.colliders[a], env.colliders[b])
+                    .is_some_and(|p| p.has_any_active_contact())
+            };
+            for a in 0..n {
+                for b in a + 1..n {
+                    let (pa, pb) = (env.graph.parent(a), env.graph.parent(b));
+                    let docked = pa == Some(b) || pb == Some(a);
+                    let siblings = pa.is_some() && pa == pb;
+                    siblings_seen += siblings as usize;
+                    if docked || siblings {
+                        assert!(!touching(a, b), "limbs {a} and {b} touch");
+                        assert!(env.exclusions.is_excluded(a, b));
+                    } else {
+                        others_touching += touching(a, b) as usize;
+                        assert!(!env.exclusions.is_excluded(a, b), "{a}-{b} excluded");
+                    }
+                }
+            }
+        }
+        (siblings_seen, others_touching)
+    }
+
+    #[test]
+    fn docked_and_sibling_limbs_never_touch_others_do() {
+        // 12 limbs: every pair has collision groups; 34: pairs beyond limb 30 use joints.
+        for n in [12, 34] {
+            let (siblings, others) = excluded_pairs_never_touch(n);
+            assert!(siblings > 0, "{n} limbs: no siblings formed");
+            assert!(others > 0, "{n} limbs: no other limb contacts");
+        }
     }
 }

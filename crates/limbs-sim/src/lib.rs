@@ -25,6 +25,7 @@
 //! ```
 
 pub mod config;
+pub mod contacts;
 pub mod controllers;
 pub mod env;
 pub mod error;

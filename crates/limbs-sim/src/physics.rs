@@ -1,6 +1,5 @@
-//! The Rapier side of the arena: building the world (ground boxes, limb capsules), docking
-//! joints, and the contact-free pairing of siblings that keeps linked limbs from fighting
-//! their joints.
+//! The Rapier side of the arena: building the world (ground boxes, limb capsules) and the
+//! docking joints. Which limbs may not touch is [`crate::contacts`].
 //!
 //! Design facts this module relies on (measured on Rapier 0.36, see `docs/physics.md`):
 //! impulse ball joints with contacts disabled are stable where multibody joints blew up;
@@ -12,34 +11,19 @@ use rapier3d::math::{Pose, Rotation, Vector};
 use rapier3d::prelude::*;
 
 use crate::config::EnvConfig;
+use crate::contacts;
 use crate::terrain::Terrain;
 
 /// `user_data` of ground colliders; limb colliders carry their limb index.
 pub const GROUND_USER_DATA: u128 = u128::MAX;
 
-/// Inserts a joint that constrains nothing and only disables contacts between two
-/// siblings (limbs docked on the same parent end, whose child ends overlap there).
-///
-/// A contact-filter hook would do the same, but in Rapier 0.36 any pair with an active
-/// hook skips contact recycling and is recomputed every step, and on that path a capsule
-/// lying still on a box creeps into a roll (measured: 0.09 m/s after 6 s). Jointed pairs
-/// keep the fast, exact path.
-pub fn insert_sibling_guard(
-    world: &mut PhysicsWorld,
-    a: RigidBodyHandle,
-    b: RigidBodyHandle,
-) -> ImpulseJointHandle {
-    let joint = GenericJointBuilder::new(JointAxesMask::empty()).contacts_enabled(false);
-    world.insert_impulse_joint(a, b, joint)
-}
-
 /// A dock: while `locked` is false the magnet pulls the child end towards the parent end
-/// with a bounded force, and a constraint-free joint only keeps the pair's contacts off;
-/// once the ends meet it is replaced by a ball joint.
+/// with a bounded force (the pair's contacts are off, see [`crate::contacts`]); once the
+/// ends meet a ball joint holds them.
 #[derive(Debug, Clone, Copy)]
 pub struct Dock {
-    /// The joint between parent (body 1) and child (body 2): contact guard, then ball joint.
-    pub joint: ImpulseJointHandle,
+    /// The ball joint between parent (body 1) and child (body 2), once locked.
+    pub joint: Option<ImpulseJointHandle>,
     /// Whether the ball joint holds.
     pub locked: bool,
 }
@@ -85,12 +69,14 @@ pub fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f32)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .restitution(0.0)
             .user_data(GROUND_USER_DATA)
+            .collision_groups(contacts::ground_groups())
             .build();
         world.insert_collider(collider, None);
     }
 }
 
-/// Inserts limb `index` as a dynamic capsule at `position` (m) with `orientation`.
+/// Inserts limb `index` as a dynamic capsule at `position` (m) with `orientation`; returns
+/// its body and collider (collision groups: [`contacts::limb_groups`]).
 ///
 /// Mass properties are set explicitly: `limb.mass` at the centre, the inertia of a solid
 /// cylinder of the tip-to-tip length about the perpendicular axes, and about the long axis
@@ -102,7 +88,7 @@ pub fn insert_limb(
     index: usize,
     position: Vector,
     orientation: Rotation,
-) -> RigidBodyHandle {
+) -> (RigidBodyHandle, ColliderHandle) {
     let l = &cfg.limb;
     let (lin_damp, ang_damp) = if cfg.water.enabled {
         (cfg.water.linear_drag, cfg.water.angular_drag)
@@ -127,8 +113,9 @@ pub fn insert_limb(
         .density(0.0)
         .friction(cfg.world.friction)
         .restitution(0.0)
-        .user_data(index as u128);
-    world.insert(body, collider).0
+        .user_data(index as u128)
+        .collision_groups(contacts::limb_groups(index));
+    world.insert(body, collider)
 }
 
 fn ball_joint(half_length: f32) -> SphericalJointBuilder {
@@ -147,11 +134,7 @@ pub fn create_dock(
     half_length: f32,
     locked: bool,
 ) -> Dock {
-    let joint = if locked {
-        world.insert_impulse_joint(parent, child, ball_joint(half_length))
-    } else {
-        insert_sibling_guard(world, parent, child)
-    };
+    let joint = locked.then(|| world.insert_impulse_joint(parent, child, ball_joint(half_length)));
     Dock { joint, locked }
 }
 
@@ -189,8 +172,7 @@ pub fn pull_dock(
     };
     let gap = pt - ct;
     if gap.length() <= LOCK_DISTANCE {
-        world.remove_impulse_joint(dock.joint);
-        dock.joint = world.insert_impulse_joint(parent, child, ball_joint(half_length));
+        dock.joint = Some(world.insert_impulse_joint(parent, child, ball_joint(half_length)));
         dock.locked = true;
         return;
     }
