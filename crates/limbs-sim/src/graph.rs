@@ -109,6 +109,14 @@ impl AssemblyGraph {
         &self.assembly_sizes
     }
 
+    /// Adds, for every assembly of `k` limbs, `k` to `counts[k - 1]`: how many limbs are in
+    /// assemblies of each size (`counts` needs at least [`Self::len`] entries).
+    pub fn count_limbs_by_assembly_size(&self, counts: &mut [f64]) {
+        for &s in &self.assembly_sizes {
+            counts[s as usize - 1] += s as f64;
+        }
+    }
+
     /// Size of the largest assembly.
     pub fn max_assembly_size(&self) -> usize {
         self.assembly_sizes.iter().copied().max().unwrap_or(0) as usize
@@ -229,6 +237,9 @@ mod tests {
         assert_eq!(g.depth(3), 2);
         assert_eq!(g.num_assemblies(), 2);
         assert_eq!(g.max_assembly_size(), 4);
+        let mut by_size = [0.0; 5];
+        g.count_limbs_by_assembly_size(&mut by_size);
+        assert_eq!(by_size, [1.0, 0.0, 0.0, 4.0, 0.0]);
         // 3 is in 0's tree: docking 0 under 3 would close a cycle.
         assert!(!g.link(3, 0));
         // 1 already has a parent.

@@ -21,6 +21,9 @@ pub struct EvalResult {
     pub normalized: Vec<f64>,
     /// Mean assembly size at the end of each episode.
     pub assembly_sizes: Vec<f64>,
+    /// Entry `k - 1`: the fraction of limb-steps (every limb at every step of every
+    /// episode, before its action) spent in an assembly of `k` limbs.
+    pub limbs_by_assembly_size: Vec<f64>,
     /// Episodes ended by the guard rails.
     pub unstable: usize,
 }
@@ -86,14 +89,19 @@ pub fn evaluate(
         scores: Vec::new(),
         normalized: Vec::new(),
         assembly_sizes: Vec::new(),
+        limbs_by_assembly_size: vec![0.0; n],
         unstable: 0,
     };
     let mut done = vec![false; episodes];
     for _ in 0..steps {
         obs_rms.normalize(envs.observations(), OBS_CLIP, &mut normed);
         parents.clear();
-        for env in envs.envs() {
+        for (env, &finished) in envs.envs().iter().zip(&done) {
             parents.extend_from_slice(env.graph().parents());
+            if !finished {
+                env.graph()
+                    .count_limbs_by_assembly_size(&mut result.limbs_by_assembly_size);
+            }
         }
         let out = forward_rows(policy, &normed, &parents, n, device);
         sample(&out, &log_std, deterministic, &mut rng, &mut samples);
@@ -117,5 +125,10 @@ pub fn evaluate(
             break;
         }
     }
+    let total: f64 = result.limbs_by_assembly_size.iter().sum();
+    result
+        .limbs_by_assembly_size
+        .iter_mut()
+        .for_each(|c| *c /= total.max(1.0));
     Ok(result)
 }

@@ -28,6 +28,11 @@ pub struct UpdateRow {
     pub mean_assembly_size: f64,
     /// Largest assembly at the end of this update's rollout.
     pub max_assembly_size: f64,
+    /// Entry `k - 1`: the fraction of all arenas' limbs that are in an assembly of `k` limbs
+    /// at the end of this update's rollout (the morphology distribution; CSV columns
+    /// `limbs_by_assembly_size_1` ... `_N`). Empty in logs written before it existed.
+    #[serde(default)]
+    pub limbs_by_assembly_size: Vec<f64>,
     /// Mean reward per limb per step in this rollout (raw, before scaling).
     pub mean_step_reward: f64,
     /// Learning rate used.
@@ -98,20 +103,36 @@ impl Log {
         let value = serde_json::to_value(row).expect("serialisable");
         writeln!(self.jsonl, "{value}").map_err(|e| io_err("metrics.jsonl", e))?;
         let obj = value.as_object().expect("rows are structs");
+        // Arrays become one column per entry, `name_1` ... `name_k`.
+        let mut header = Vec::new();
+        let mut cells = Vec::new();
+        for (key, v) in obj {
+            match v {
+                serde_json::Value::Array(items) => {
+                    for (k, item) in items.iter().enumerate() {
+                        header.push(format!("{key}_{}", k + 1));
+                        cells.push(csv_cell(item));
+                    }
+                }
+                other => {
+                    header.push(key.clone());
+                    cells.push(csv_cell(other));
+                }
+            }
+        }
         if !self.wrote_header {
-            let header: Vec<&str> = obj.keys().map(|k| k.as_str()).collect();
             writeln!(self.csv, "{}", header.join(",")).map_err(|e| io_err("metrics.csv", e))?;
             self.wrote_header = true;
         }
-        let cells: Vec<String> = obj
-            .values()
-            .map(|v| match v {
-                serde_json::Value::Null => "nan".to_string(),
-                other => other.to_string(),
-            })
-            .collect();
         writeln!(self.csv, "{}", cells.join(",")).map_err(|e| io_err("metrics.csv", e))?;
         Ok(())
+    }
+}
+
+fn csv_cell(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Null => "nan".to_string(),
+        other => other.to_string(),
     }
 }
 
@@ -162,4 +183,42 @@ pub fn truncate_after(dir: &Path, stem: &str, global_step: usize) -> Result<(), 
         std::fs::write(&csv, kept).map_err(|e| io_err(&csv, e))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arrays_become_numbered_csv_columns_and_old_rows_still_parse() {
+        let dir = std::env::temp_dir().join(format!("limbs-metrics-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let row = UpdateRow {
+            global_step: 2048,
+            update: 1,
+            limbs_by_assembly_size: vec![0.5, 0.25, 0.25],
+            ..UpdateRow::default()
+        };
+        Log::open(&dir, "m").unwrap().write(&row).unwrap();
+        let csv = std::fs::read_to_string(dir.join("m.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let cells: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(header.len(), cells.len());
+        let col = |name: &str| cells[header.iter().position(|&h| h == name).unwrap()];
+        assert_eq!(col("limbs_by_assembly_size_1"), "0.5");
+        assert_eq!(col("limbs_by_assembly_size_3"), "0.25");
+        assert_eq!(col("episodic_score"), "nan");
+        let back: Vec<UpdateRow> = read_jsonl(&dir.join("m.jsonl")).unwrap();
+        assert_eq!(back, vec![row]);
+        // A row logged before the distribution existed.
+        std::fs::write(
+            dir.join("old.jsonl"),
+            r#"{"global_step":1,"update":1,"sps":1.0,"episodic_score":null,"episodic_normalized_score":null,"episodic_length":null,"mean_assembly_size":1.0,"max_assembly_size":1.0,"mean_step_reward":0.0,"learning_rate":0.0,"policy_loss":0.0,"value_loss":0.0,"entropy":0.0,"approx_kl":0.0,"clipfrac":0.0,"explained_variance":null}"#,
+        )
+        .unwrap();
+        let old: Vec<UpdateRow> = read_jsonl(&dir.join("old.jsonl")).unwrap();
+        assert!(old[0].limbs_by_assembly_size.is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

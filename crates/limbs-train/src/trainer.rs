@@ -263,6 +263,13 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             .map(|e| e.episode_stats().max_assembly_size)
             .max()
             .unwrap_or(0) as f64;
+        let mut by_size = vec![0.0; n];
+        for e in envs {
+            e.graph().count_limbs_by_assembly_size(&mut by_size);
+        }
+        by_size
+            .iter_mut()
+            .for_each(|c| *c /= (envs.len() * n) as f64);
         let raw_reward = envs
             .iter()
             .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
@@ -277,6 +284,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             episodic_length: len,
             mean_assembly_size: mean_size,
             max_assembly_size: max_size,
+            limbs_by_assembly_size: by_size,
             mean_step_reward: raw_reward,
             learning_rate: lr,
             policy_loss: stats.policy_loss,

@@ -57,6 +57,11 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     )
     .unwrap();
     let (before_mean, _) = mean_std(&before.normalized);
+    assert_eq!(
+        before.limbs_by_assembly_size,
+        vec![1.0],
+        "one limb: always alone"
+    );
 
     let summary = train(cfg.clone(), &opts(&tmp)).unwrap();
     let after = summary.final_eval.normalized_mean;
