@@ -130,7 +130,9 @@ enum Command {
         out: String,
     },
     /// Training curves of every run under a models tree (<task>/<method>/seed<k>/): one panel
-    /// per task, mean over seeds with a shaded band; writes training-curves.{png,svg,csv}.
+    /// per task, mean over seeds with a shaded band; writes training-curves.{png,svg,csv},
+    /// the morphology distribution over training (assembly-sizes-training.*) and the
+    /// appendix's monolithic score against chain length from limb-count/ (limb-count.*).
     Plot {
         /// Root of the models tree.
         #[arg(long, default_value = "models")]

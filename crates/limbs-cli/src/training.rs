@@ -229,5 +229,23 @@ pub fn plot(models: &str, out: &str) -> Result<()> {
         }
     }
     println!("wrote {out}/training-curves.png, .svg and .csv");
+    let (root, dir) = (Path::new(models), Path::new(out));
+    let panels = limbs_train::appendix::assembly_sizes_over_training(root, dir)?;
+    if !panels.is_empty() {
+        println!(
+            "wrote {out}/assembly-sizes-training.png, .svg and .csv ({} runs' groups)",
+            panels.len()
+        );
+    }
+    let points = limbs_train::appendix::limb_count(root, dir)?;
+    for p in &points {
+        println!(
+            "limb count: {} / monolithic-fixed on {} limbs ({} run(s), {} env steps): {:.3} ± {:.3}",
+            p.task, p.limbs, p.runs, p.budget, p.score, p.spread
+        );
+    }
+    if !points.is_empty() {
+        println!("wrote {out}/limb-count.png, .svg and .csv");
+    }
     Ok(())
 }

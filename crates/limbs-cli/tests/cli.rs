@@ -264,15 +264,36 @@ fn suite_writes_both_tables_deterministically() {
             "30",
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
         (
-            std::fs::read_to_string(out.join("table1.md")).unwrap(),
-            std::fs::read_to_string(out.join("table2.md")).unwrap(),
-            std::fs::read_to_string(out.join("results.csv")).unwrap(),
+            read("table1.md"),
+            read("table2.md"),
+            read("results.csv"),
+            read("limb-sweep.csv"),
+            read("assembly-sizes-test.csv"),
         )
     };
     let a = run("a");
     let b = run("b");
     assert_eq!(a.2, b.2, "same models, same seeds, same results");
+    assert_eq!(a.3, b.3, "the limb sweep too");
+    assert_eq!(a.4, b.4, "and the morphology at test");
+    // The DGN trained on 6 limbs is swept over 1..=12 limbs.
+    for k in [1, 6, 12] {
+        assert!(
+            a.3.lines()
+                .any(|l| l.starts_with(&format!("standup,dgn,1,{k},"))),
+            "{}",
+            a.3
+        );
+    }
+    // Fractions of limb-steps by assembly size sum to one per model.
+    let total: f64 =
+        a.4.lines()
+            .filter(|l| l.starts_with("standup,dgn,"))
+            .map(|l| l.split(',').nth(4).unwrap().parse::<f64>().unwrap())
+            .sum();
+    assert!((total - 1.0).abs() < 1e-9, "{total}");
     // The tables differ only in the --out path quoted in their header line.
     let body = |t: &str| t.lines().skip(3).collect::<Vec<_>>().join("\n");
     assert_eq!(body(&a.0), body(&b.0));

@@ -35,32 +35,44 @@ pub struct MethodCurve {
     pub points: Vec<(usize, f64, f64)>,
 }
 
-/// Finds every `<root>/<task>/<method>/<seed>/eval.jsonl`, sorted by path.
+/// The training tasks, as folder names of a models tree (other folders, such as the
+/// appendix's `limb-count/`, are not training curves of a task).
+pub const TRAINING_TASKS: [&str; 3] = ["standup", "standup-wind", "locomotion"];
+
+/// Sorted sub-folders of `p`.
+pub fn sub_dirs(p: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(p)
+        .map_err(|e| io_err(p, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+/// The last component of `p`, as text.
+pub fn dir_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Finds every `<root>/<task>/<method>/<seed>/eval.jsonl` of the [`TRAINING_TASKS`],
+/// sorted by path.
 pub fn discover(root: &Path) -> Result<Vec<RunCurve>, TrainError> {
     let mut runs = Vec::new();
-    let dirs = |p: &Path| -> Result<Vec<PathBuf>, TrainError> {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(p)
-            .map_err(|e| io_err(p, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.is_dir())
-            .collect();
-        v.sort();
-        Ok(v)
-    };
-    let name = |p: &Path| {
-        p.file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default()
-    };
-    for task in dirs(root)? {
-        for method in dirs(&task)? {
-            for seed in dirs(&method)? {
+    for task in sub_dirs(root)? {
+        if !TRAINING_TASKS.contains(&dir_name(&task).as_str()) {
+            continue;
+        }
+        for method in sub_dirs(&task)? {
+            for seed in sub_dirs(&method)? {
                 let log = seed.join("eval.jsonl");
                 if log.exists() {
                     runs.push(RunCurve {
-                        task: name(&task),
-                        method: name(&method),
-                        seed: name(&seed),
+                        task: dir_name(&task),
+                        method: dir_name(&method),
+                        seed: dir_name(&seed),
                         evals: read_jsonl(&log)?,
                     });
                 }
@@ -122,7 +134,7 @@ fn plot_err(e: impl std::fmt::Display) -> TrainError {
 }
 
 /// Colour of a method, stable across figures.
-fn method_color(method: &str) -> RGBColor {
+pub fn method_color(method: &str) -> RGBColor {
     match method {
         "dgn" => RGBColor(214, 39, 40),
         "dgn-nomsg" => RGBColor(255, 127, 14),

@@ -5,10 +5,12 @@
 //! objective ([`ppo`]), log ([`metrics`]), evaluate ([`evaluate`]), checkpoint
 //! ([`checkpoint`]) and plot ([`plot`]). Configuration lives in [`config`].
 
+pub mod appendix;
 pub mod checkpoint;
 pub mod compare;
 pub mod config;
 pub mod evaluate;
+pub mod figures;
 pub mod gae;
 pub mod metrics;
 pub mod normalize;

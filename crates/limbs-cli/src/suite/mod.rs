@@ -7,6 +7,14 @@
 //! training overrides (`episode.morphology=chain`) applied on top of each test scenario; a
 //! monolithic policy on a scenario with another limb count is `n/a`. Evaluation seeds are
 //! fixed, so the suite is deterministic: rerunning it gives the same tables.
+//!
+//! Beside the tables it writes the appendix's limb sweep (every modular policy, trained on
+//! 6 limbs, evaluated zero-shot on its training scenario with 1 to `--limb-sweep` limbs:
+//! `limb-sweep.{md,csv,png,svg}`) and the morphology distribution at test (the fraction of
+//! limb-steps spent in assemblies of each size, training scenario:
+//! `assembly-sizes-test.{csv,png,svg}`).
+
+mod figures;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -127,6 +135,9 @@ pub struct SuiteArgs {
     /// Evaluations run at once (each is a batch of `episodes` arenas).
     #[arg(long, default_value_t = 2)]
     jobs: usize,
+    /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
+    #[arg(long, default_value_t = 12)]
+    limb_sweep: usize,
 }
 
 /// One evaluated (model, scenario) pair.
@@ -136,10 +147,14 @@ struct Cell {
     method: String,
     seed: String,
     scenario: String,
+    /// Limb count imposed on the scenario (the limb sweep), or `None`: the scenario's own.
+    limbs: Option<usize>,
     /// `None` when the policy cannot run the scenario (monolithic, other limb count).
     normalized: Option<Stats>,
     raw: Option<Stats>,
     mean_assembly_size: Option<f64>,
+    /// Fraction of limb-steps in assemblies of 1, 2, ... limbs.
+    limbs_by_assembly_size: Option<Vec<f64>>,
     note: Option<String>,
 }
 
@@ -162,6 +177,13 @@ fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
             .collect();
         seeds.sort();
         for s in seeds {
+            if !s.join("final.safetensors").exists() {
+                eprintln!(
+                    "skipping {}: no final.safetensors (still training?)",
+                    s.display()
+                );
+                continue;
+            }
             let name = s.file_name().unwrap().to_string_lossy().into_owned();
             out.push((method.to_string(), name, s));
         }
@@ -169,14 +191,30 @@ fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
     out
 }
 
-/// Normalised and raw score and mean assembly size (`None`: the policy cannot run the
-/// scenario), and a note (unstable episodes, or why not).
-type PairResult = (Option<(Stats, Stats, f64)>, Option<String>);
+/// What an evaluated pair gives (`None` when the policy cannot run the scenario).
+struct Evaluated {
+    normalized: Stats,
+    raw: Stats,
+    mean_assembly_size: f64,
+    limbs_by_assembly_size: Vec<f64>,
+}
 
-fn evaluate_pair(model: &Path, scenario: &str, args: &SuiteArgs) -> Result<PairResult> {
+/// The evaluation and a note (unstable episodes, or why not).
+type PairResult = (Option<Evaluated>, Option<String>);
+
+fn evaluate_pair(
+    model: &Path,
+    scenario: &str,
+    limbs: Option<usize>,
+    args: &SuiteArgs,
+) -> Result<PairResult> {
     let loaded = load_model(model).with_context(|| format!("loading {}", model.display()))?;
+    let mut overrides = loaded.meta.config.env.overrides.clone();
+    if let Some(k) = limbs {
+        overrides.push(format!("episode.num_limbs={k}"));
+    }
     let cfg = limbs_sim::scenario::load(scenario)?
-        .with_overrides(&loaded.meta.config.env.overrides)
+        .with_overrides(&overrides)
         .with_context(|| format!("{scenario} with the model's training overrides"))?;
     let n = cfg.episode.num_limbs;
     if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
@@ -206,7 +244,12 @@ fn evaluate_pair(model: &Path, scenario: &str, args: &SuiteArgs) -> Result<PairR
     let (am, _) = mean_std(&r.assembly_sizes);
     let note = (r.unstable > 0).then(|| format!("{} unstable episodes", r.unstable));
     Ok((
-        Some((Stats { mean: nm, std: ns }, Stats { mean: sm, std: ss }, am)),
+        Some(Evaluated {
+            normalized: Stats { mean: nm, std: ns },
+            raw: Stats { mean: sm, std: ss },
+            mean_assembly_size: am,
+            limbs_by_assembly_size: r.limbs_by_assembly_size,
+        }),
         note,
     ))
 }
@@ -317,15 +360,36 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         anyhow::bail!("--episodes, --steps and --jobs must be at least 1");
     }
     let root = Path::new(&args.models);
-    // Every distinct (task, model, scenario) pair of both tables.
-    let mut jobs: BTreeMap<(String, String, String, String), PathBuf> = BTreeMap::new();
+    // Every distinct (task, model, scenario) pair of both tables, then the limb sweep.
+    type Key = (String, String, String, String, Option<usize>);
+    let mut jobs: BTreeMap<Key, PathBuf> = BTreeMap::new();
     for sec in TABLE1.iter().chain(TABLE2) {
         for (method, seed, dir) in models_of(root, sec.task) {
             for scen in std::iter::once(sec.training.1).chain(sec.zero_shot.iter().map(|z| z.1)) {
                 jobs.insert(
-                    (sec.task.into(), method.clone(), seed.clone(), scen.into()),
+                    (
+                        sec.task.into(),
+                        method.clone(),
+                        seed.clone(),
+                        scen.into(),
+                        None,
+                    ),
                     dir.clone(),
                 );
+            }
+            if method.starts_with("dgn") {
+                for k in 1..=args.limb_sweep {
+                    jobs.insert(
+                        (
+                            sec.task.into(),
+                            method.clone(),
+                            seed.clone(),
+                            sec.training.1.into(),
+                            Some(k),
+                        ),
+                        dir.clone(),
+                    );
+                }
             }
         }
     }
@@ -347,16 +411,18 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
     let list: Vec<_> = jobs.into_iter().collect();
     pool.install(|| {
         list.par_iter()
-            .try_for_each(|((task, method, seed, scen), dir)| -> Result<()> {
-                let (r, note) = evaluate_pair(dir, scen, args)?;
+            .try_for_each(|((task, method, seed, scen, limbs), dir)| -> Result<()> {
+                let (r, note) = evaluate_pair(dir, scen, *limbs, args)?;
                 let cell = Cell {
                     task: task.clone(),
                     method: method.clone(),
                     seed: seed.clone(),
                     scenario: scen.clone(),
-                    normalized: r.map(|x| x.0),
-                    raw: r.map(|x| x.1),
-                    mean_assembly_size: r.map(|x| x.2),
+                    limbs: *limbs,
+                    normalized: r.as_ref().map(|x| x.normalized),
+                    raw: r.as_ref().map(|x| x.raw),
+                    mean_assembly_size: r.as_ref().map(|x| x.mean_assembly_size),
+                    limbs_by_assembly_size: r.map(|x| x.limbs_by_assembly_size),
                     note,
                 };
                 bar.set_message(format!("{task}/{method}/{seed} on {scen}"));
@@ -366,10 +432,17 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
             })
     })?;
     bar.finish_and_clear();
-    let mut cells = done.into_inner().unwrap();
-    cells.sort_by(|a, b| {
-        (&a.task, &a.method, &a.seed, &a.scenario).cmp(&(&b.task, &b.method, &b.seed, &b.scenario))
+    let mut all = done.into_inner().unwrap();
+    all.sort_by(|a, b| {
+        (&a.task, &a.method, &a.seed, &a.scenario, a.limbs).cmp(&(
+            &b.task,
+            &b.method,
+            &b.seed,
+            &b.scenario,
+            b.limbs,
+        ))
     });
+    let (sweep, cells): (Vec<Cell>, Vec<Cell>) = all.into_iter().partition(|c| c.limbs.is_some());
     let out = Path::new(&args.out);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     write_table(
@@ -418,5 +491,19 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         cells.len(),
         args.out
     );
+    if figures::assembly_sizes_at_test(out, &cells)? > 0 {
+        println!(
+            "morphology at test -> {}/assembly-sizes-test.{{csv,png,svg}}",
+            args.out
+        );
+    }
+    if !sweep.is_empty() {
+        figures::limb_sweep(out, &sweep, args)?;
+        println!(
+            "{} evaluations -> {}/limb-sweep.{{md,csv,png,svg}}",
+            sweep.len(),
+            args.out
+        );
+    }
     Ok(())
 }

@@ -1,0 +1,277 @@
+//! Figure drawing shared by `limbs plot` and `limbs suite`: panels of lines with error bars
+//! (scores against a limb count, distributions against assembly size) and stacked areas
+//! (the morphology distribution over training), each written as PNG and SVG.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::{io_err, TrainError};
+
+/// One line of a [`LinePanel`]: `(x, y, error half-width)` points, joined in order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Line colour.
+    pub color: RGBColor,
+    /// Whether the line is dashed (reference lines).
+    pub dashed: bool,
+    /// Points; the error bar is drawn where the half-width is positive.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// One panel of lines.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinePanel {
+    /// Panel caption.
+    pub title: String,
+    /// X-axis label.
+    pub x_desc: String,
+    /// Y-axis label.
+    pub y_desc: String,
+    /// The lines.
+    pub series: Vec<Series>,
+}
+
+/// One panel of stacked areas: at each x, the fractions of a whole by category (they sum to
+/// at most 1), drawn bottom-up in category order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StackedPanel {
+    /// Panel caption.
+    pub title: String,
+    /// X-axis label.
+    pub x_desc: String,
+    /// Category names, bottom first.
+    pub categories: Vec<String>,
+    /// `(x, fraction per category)`, by ascending x.
+    pub rows: Vec<(f64, Vec<f64>)>,
+}
+
+fn plot_err(e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io {
+        path: "figure".into(),
+        message: e.to_string(),
+    }
+}
+
+/// Colour of category `k` of `n`: evenly spaced along the viridis colour map (dark blue
+/// for small assemblies to yellow for large ones), which stays distinct in print and for
+/// colour-blind readers.
+pub fn ramp_color(k: usize, n: usize) -> RGBColor {
+    const VIRIDIS: [(f64, f64, f64); 9] = [
+        (68.0, 1.0, 84.0),
+        (71.0, 44.0, 122.0),
+        (59.0, 81.0, 139.0),
+        (44.0, 113.0, 142.0),
+        (33.0, 144.0, 141.0),
+        (39.0, 173.0, 129.0),
+        (92.0, 200.0, 99.0),
+        (170.0, 220.0, 50.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = if n <= 1 {
+        0.0
+    } else {
+        k as f64 / (n - 1) as f64
+    } * (VIRIDIS.len() - 1) as f64;
+    let i = (t.floor() as usize).min(VIRIDIS.len() - 2);
+    let f = t - i as f64;
+    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
+    let lerp = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(lerp(a.0, b.0), lerp(a.1, b.1), lerp(a.2, b.2))
+}
+
+/// Writes `<stem>.png` and `<stem>.svg` with `panels` side by side (`panel_size` pixels each).
+pub fn write_line_panels(
+    stem: &Path,
+    panels: &[LinePanel],
+    (w, h): (u32, u32),
+) -> Result<(), TrainError> {
+    prepare(stem)?;
+    let size = (w * panels.len().max(1) as u32, h);
+    let png = stem.with_extension("png");
+    draw_lines(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
+    let svg = stem.with_extension("svg");
+    draw_lines(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+}
+
+/// Writes `<stem>.png` and `<stem>.svg` with `panels` side by side (`panel_size` pixels each).
+pub fn write_stacked_panels(
+    stem: &Path,
+    panels: &[StackedPanel],
+    (w, h): (u32, u32),
+) -> Result<(), TrainError> {
+    prepare(stem)?;
+    let size = (w * panels.len().max(1) as u32, h);
+    let png = stem.with_extension("png");
+    draw_stacked(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
+    let svg = stem.with_extension("svg");
+    draw_stacked(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+}
+
+fn draw_lines<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[LinePanel],
+) -> Result<(), TrainError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(plot_err)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (area, p) in areas.into_iter().zip(panels) {
+        let pts = || p.series.iter().flat_map(|s| s.points.iter());
+        let x_min = pts().map(|q| q.0).fold(f64::INFINITY, f64::min);
+        let x_max = pts().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max);
+        let (x_min, x_max) = if x_min.is_finite() {
+            (x_min - 0.5, x_max + 0.5)
+        } else {
+            (0.0, 1.0)
+        };
+        let y_max = pts().map(|q| q.1 + q.2).fold(0.1f64, f64::max) * 1.1;
+        let y_min = pts().map(|q| q.1 - q.2).fold(0.0f64, f64::min);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&p.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x_min..x_max, y_min..y_max)
+            .map_err(plot_err)?;
+        let whole = |x: &f64| (x - x.round()).abs() < 1e-9;
+        chart
+            .configure_mesh()
+            .x_desc(p.x_desc.as_str())
+            .y_desc(p.y_desc.as_str())
+            .x_labels(((x_max - x_min).round() as usize + 1).clamp(2, 16))
+            .x_label_formatter(&|x| {
+                if whole(x) {
+                    format!("{x:.0}")
+                } else {
+                    String::new()
+                }
+            })
+            .draw()
+            .map_err(plot_err)?;
+        for s in &p.series {
+            let color = s.color;
+            let line: Vec<(f64, f64)> = s.points.iter().map(|q| (q.0, q.1)).collect();
+            let anno = if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(line, 6, 4, color.stroke_width(2)))
+                    .map_err(plot_err)?
+            } else {
+                chart
+                    .draw_series(LineSeries::new(line, color.stroke_width(2)))
+                    .map_err(plot_err)?
+            };
+            anno.label(s.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+            if !s.dashed {
+                chart
+                    .draw_series(
+                        s.points
+                            .iter()
+                            .map(|q| Circle::new((q.0, q.1), 3, color.filled())),
+                    )
+                    .map_err(plot_err)?;
+                chart
+                    .draw_series(
+                        s.points.iter().filter(|q| q.2 > 0.0).map(|q| {
+                            ErrorBar::new_vertical(q.0, q.1 - q.2, q.1, q.1 + q.2, color, 6)
+                        }),
+                    )
+                    .map_err(plot_err)?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_err)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+fn draw_stacked<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    panels: &[StackedPanel],
+) -> Result<(), TrainError>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(plot_err)?;
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (area, p) in areas.into_iter().zip(panels) {
+        let x_max = p.rows.last().map(|r| r.0).unwrap_or(1.0).max(1.0);
+        let x_min = p.rows.first().map(|r| r.0).unwrap_or(0.0).min(x_max - 1.0);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&p.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(56)
+            .build_cartesian_2d(x_min..x_max, 0.0..1.0)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc(p.x_desc.as_str())
+            .y_desc("fraction of limbs")
+            .x_label_formatter(&|x| {
+                if x_max < 2e6 {
+                    format!("{:.2}M", x / 1e6)
+                } else {
+                    format!("{:.1}M", x / 1e6)
+                }
+            })
+            .draw()
+            .map_err(plot_err)?;
+        let n = p.categories.len();
+        let mut below = vec![0.0; p.rows.len()];
+        for (k, name) in p.categories.iter().enumerate() {
+            let above: Vec<f64> = p
+                .rows
+                .iter()
+                .zip(&below)
+                .map(|(r, b)| b + r.1.get(k).copied().unwrap_or(0.0))
+                .collect();
+            let outline: Vec<(f64, f64)> = p
+                .rows
+                .iter()
+                .zip(&above)
+                .map(|(r, &a)| (r.0, a))
+                .chain(p.rows.iter().zip(&below).rev().map(|(r, &b)| (r.0, b)))
+                .collect();
+            let color = ramp_color(k, n);
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, color.filled())))
+                .map_err(plot_err)?
+                .label(name.as_str())
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                });
+            below = above;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_err)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+/// Creates the folder of `stem` and registers the bundled font.
+fn prepare(stem: &Path) -> Result<(), TrainError> {
+    if let Some(dir) = stem.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    }
+    crate::plot::register_font();
+    Ok(())
+}
