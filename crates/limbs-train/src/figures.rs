@@ -87,40 +87,62 @@ pub fn ramp_color(k: usize, n: usize) -> RGBColor {
 pub fn write_line_panels(
     stem: &Path,
     panels: &[LinePanel],
-    (w, h): (u32, u32),
+    panel_size: (u32, u32),
 ) -> Result<(), TrainError> {
-    prepare(stem)?;
-    let size = (w * panels.len().max(1) as u32, h);
-    let png = stem.with_extension("png");
-    draw_lines(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
-    let svg = stem.with_extension("svg");
-    draw_lines(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+    write_figure(stem, panels, panel_size)
 }
 
 /// Writes `<stem>.png` and `<stem>.svg` with `panels` side by side (`panel_size` pixels each).
 pub fn write_stacked_panels(
     stem: &Path,
     panels: &[StackedPanel],
-    (w, h): (u32, u32),
+    panel_size: (u32, u32),
 ) -> Result<(), TrainError> {
-    prepare(stem)?;
-    let size = (w * panels.len().max(1) as u32, h);
-    let png = stem.with_extension("png");
-    draw_stacked(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
-    let svg = stem.with_extension("svg");
-    draw_stacked(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+    write_figure(stem, panels, panel_size)
 }
 
-fn draw_lines<DB: DrawingBackend>(
+/// One panel that can be drawn on any plotters backend.
+trait Panel {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+    where
+        DB::ErrorType: 'static;
+}
+
+fn write_figure<P: Panel>(stem: &Path, panels: &[P], (w, h): (u32, u32)) -> Result<(), TrainError> {
+    if let Some(dir) = stem.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    }
+    crate::plot::register_font();
+    let size = (w * panels.len().max(1) as u32, h);
+    let png = stem.with_extension("png");
+    draw_row(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
+    let svg = stem.with_extension("svg");
+    draw_row(SVGBackend::new(&svg, size).into_drawing_area(), panels)
+}
+
+/// Fills `root` white and draws `panels` side by side.
+fn draw_row<DB: DrawingBackend, P: Panel>(
     root: DrawingArea<DB, Shift>,
-    panels: &[LinePanel],
+    panels: &[P],
 ) -> Result<(), TrainError>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE).map_err(plot_err)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
-    for (area, p) in areas.into_iter().zip(panels) {
+    for (area, p) in areas.iter().zip(panels) {
+        p.draw_on(area)?;
+    }
+    root.present().map_err(plot_err)?;
+    Ok(())
+}
+
+impl Panel for LinePanel {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let p = self;
         let pts = || p.series.iter().flat_map(|s| s.points.iter());
         let x_min = pts().map(|q| q.0).fold(f64::INFINITY, f64::min);
         let x_max = pts().map(|q| q.0).fold(f64::NEG_INFINITY, f64::max);
@@ -131,7 +153,7 @@ where
         };
         let y_max = pts().map(|q| q.1 + q.2).fold(0.1f64, f64::max) * 1.1;
         let y_min = pts().map(|q| q.1 - q.2).fold(0.0f64, f64::min);
-        let mut chart = ChartBuilder::on(&area)
+        let mut chart = ChartBuilder::on(area)
             .caption(&p.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -192,24 +214,19 @@ where
             .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(plot_err)?;
+        Ok(())
     }
-    root.present().map_err(plot_err)?;
-    Ok(())
 }
 
-fn draw_stacked<DB: DrawingBackend>(
-    root: DrawingArea<DB, Shift>,
-    panels: &[StackedPanel],
-) -> Result<(), TrainError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(plot_err)?;
-    let areas = root.split_evenly((1, panels.len().max(1)));
-    for (area, p) in areas.into_iter().zip(panels) {
+impl Panel for StackedPanel {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let p = self;
         let x_max = p.rows.last().map(|r| r.0).unwrap_or(1.0).max(1.0);
         let x_min = p.rows.first().map(|r| r.0).unwrap_or(0.0).min(x_max - 1.0);
-        let mut chart = ChartBuilder::on(&area)
+        let mut chart = ChartBuilder::on(area)
             .caption(&p.title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
@@ -262,16 +279,6 @@ where
             .position(SeriesLabelPosition::UpperRight)
             .draw()
             .map_err(plot_err)?;
+        Ok(())
     }
-    root.present().map_err(plot_err)?;
-    Ok(())
-}
-
-/// Creates the folder of `stem` and registers the bundled font.
-fn prepare(stem: &Path) -> Result<(), TrainError> {
-    if let Some(dir) = stem.parent() {
-        std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
-    }
-    crate::plot::register_font();
-    Ok(())
 }
