@@ -123,7 +123,12 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 0.0,
             )
         };
-    let cmd = format!("{}\ngit revision: {}\n", opts.command_line, git_revision());
+    let cmd = format!(
+        "{}\ngit revision: {} (binary built from {})\n",
+        opts.command_line,
+        git_revision(),
+        env!("LIMBS_BUILD_REVISION")
+    );
     // A resumed run appends its command to the original one.
     let cmd_path = dir.join("command.txt");
     let cmd = match (&opts.resume, std::fs::read_to_string(&cmd_path)) {
