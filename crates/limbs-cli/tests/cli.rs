@@ -243,6 +243,33 @@ fn plot_draws_the_shipped_models_training_curves() {
         csv.lines().any(|l| l.starts_with("standup,dgn,1,")),
         "{csv}"
     );
+    // The appendix's chains of 1..=6 limbs, every point at the same budget.
+    let counts = std::fs::read_to_string(dir.join("limb-count.csv")).unwrap();
+    for task in ["standup", "locomotion"] {
+        let rows: Vec<&str> = counts
+            .lines()
+            .filter(|l| l.starts_with(&format!("{task},")))
+            .collect();
+        assert_eq!(rows.len(), 6, "{counts}");
+        let budgets: std::collections::BTreeSet<&str> =
+            rows.iter().map(|l| l.split(',').nth(3).unwrap()).collect();
+        assert_eq!(budgets.len(), 1, "{counts}");
+    }
+    // The morphology over training: per bin, the fractions of limbs sum to one.
+    let sizes = std::fs::read_to_string(dir.join("assembly-sizes-training.csv")).unwrap();
+    let mut per_bin: std::collections::BTreeMap<(String, String, String), f64> = Default::default();
+    for l in sizes.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        *per_bin
+            .entry((f[0].into(), f[1].into(), f[3].into()))
+            .or_default() += f[5].parse::<f64>().unwrap();
+    }
+    assert!(!per_bin.is_empty());
+    for (k, total) in per_bin {
+        assert!((total - 1.0).abs() < 1e-6, "{k:?}: {total}");
+    }
+    assert!(dir.join("assembly-sizes-training.png").exists());
+    assert!(dir.join("limb-count.svg").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
 
