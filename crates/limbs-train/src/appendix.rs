@@ -21,7 +21,7 @@ use crate::{io_err, TrainError};
 pub const TRAINING_BINS: usize = 60;
 
 /// Methods whose bodies form during the episode.
-const DYNAMIC_METHODS: [&str; 5] = [
+pub const DYNAMIC_METHODS: [&str; 5] = [
     "dgn",
     "dgn-nomsg",
     "dgn-topdown",
@@ -85,7 +85,8 @@ pub fn assembly_sizes_over_training(
     Ok(panels)
 }
 
-fn plural(k: usize) -> &'static str {
+/// `"s"` unless `k` is 1 (for labels such as "2 seeds").
+pub fn plural(k: usize) -> &'static str {
     if k == 1 {
         ""
     } else {

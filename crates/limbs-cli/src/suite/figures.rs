@@ -5,16 +5,12 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use limbs_train::appendix::{plural, DYNAMIC_METHODS};
 use limbs_train::compare::method_color;
 use limbs_train::evaluate::mean_std;
 use limbs_train::figures::{write_line_panels, LinePanel, Series};
 
-use super::{Cell, SuiteArgs, METHODS, TABLE1};
-
-/// Methods whose bodies are fixed chains (their assembly sizes are not a choice).
-fn fixed_body(method: &str) -> bool {
-    matches!(method, "monolithic-fixed" | "dgn-static")
-}
+use super::{Cell, SuiteArgs, TABLE1};
 
 /// Mean over cells and spread (std over cells; with one cell, `single`).
 fn pooled(values: &[f64], single: f64) -> (f64, f64) {
@@ -30,7 +26,7 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
     let mut csv = String::from("task,method,seeds,size,fraction,spread\n");
     for sec in TABLE1 {
         let mut series = Vec::new();
-        for &method in METHODS.iter().filter(|m| !fixed_body(m)) {
+        for method in DYNAMIC_METHODS {
             let dists: Vec<&Vec<f64>> = cells
                 .iter()
                 .filter(|c| c.task == sec.task && c.method == method)
@@ -82,14 +78,6 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
         std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(panels.len())
-}
-
-fn plural(k: usize) -> &'static str {
-    if k == 1 {
-        ""
-    } else {
-        "s"
-    }
 }
 
 /// Writes `limb-sweep.{md,csv,png,svg}`: per task and modular method, the normalised score on
