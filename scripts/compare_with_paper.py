@@ -53,6 +53,8 @@ SECTIONS = [
                                   "locomotion-stairs", "locomotion-valley"]),
 ]
 METHODS = ["dgn", "monolithic-dynamic", "monolithic-fixed"]
+# Methods of the paper's Figure 4 and appendix that its tables leave out: ours only.
+EXTRA = ["dgn-nomsg", "dgn-static"]
 
 
 def paper_norm(task, raw):
@@ -78,6 +80,15 @@ def pct(x, base):
     return f" ({100 * x / base:.0f}%)" if base is not None and base > 1e-9 else ""
 
 
+def cell(o, base, is_training):
+    """One of our table cells: mean ± spread (seeds), % of the training score retained."""
+    if o is None:
+        return " n/a |" if base is not None else " - |"
+    seeds = f", {o[2]} seeds" if o[2] > 1 else ""
+    b = base[0] if base is not None and not is_training else None
+    return f" {o[0]:.3f} ± {o[1]:.3f}{seeds}{pct(o[0], b)} |"
+
+
 def main():
     path = sys.argv[1] if len(sys.argv) > 1 else "results/results.json"
     cells = json.load(open(path))["cells"]
@@ -86,23 +97,22 @@ def main():
         head = "| environment |"
         for m in METHODS:
             head += f" {m} here | paper |"
+        extra = [m for m in EXTRA if ours(cells, task, m, training) is not None]
+        for m in extra:
+            head += f" {m} here |"
         print(head)
-        print("|---|" + "---|---|" * len(METHODS))
-        bases = {m: ours(cells, task, m, training) for m in METHODS}
+        print("|---|" + "---|---|" * len(METHODS) + "---|" * len(extra))
+        bases = {m: ours(cells, task, m, training) for m in METHODS + extra}
         pbases = {m: paper_norm(task, PAPER[training][i]) for i, m in enumerate(METHODS)}
         for scen in [training] + zero:
             row = f"| `{scen}` |"
             for i, m in enumerate(METHODS):
-                o = ours(cells, task, m, scen)
-                if o is None:
-                    row += " n/a |" if bases[m] is not None else " - |"
-                else:
-                    seeds = f", {o[2]} seeds" if o[2] > 1 else ""
-                    b = bases[m][0] if scen != training else None
-                    row += f" {o[0]:.3f} ± {o[1]:.3f}{seeds}{pct(o[0], b)} |"
+                row += cell(ours(cells, task, m, scen), bases[m], scen == training)
                 p = paper_norm(task, PAPER[scen][i])
                 pb = pbases[m] if scen != training else None
                 row += " n/a |" if p is None else f" {p:.2f}{pct(p, pb)} |"
+            for m in extra:
+                row += cell(ours(cells, task, m, scen), bases[m], scen == training)
             print(row)
 
 

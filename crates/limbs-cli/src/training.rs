@@ -229,6 +229,10 @@ pub fn plot(models: &str, out: &str) -> Result<()> {
         }
     }
     println!("wrote {out}/training-curves.png, .svg and .csv");
+    let static_method = limbs_train::compare::APPENDIX_ONLY_METHOD;
+    if tasks.values().flatten().any(|c| c.method == static_method) {
+        println!("wrote {out}/training-curves-static.png and .svg (with {static_method})");
+    }
     let (root, dir) = (Path::new(models), Path::new(out));
     let panels = limbs_train::appendix::assembly_sizes_over_training(root, dir)?;
     if !panels.is_empty() {

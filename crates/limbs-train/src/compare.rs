@@ -168,12 +168,18 @@ where
             .flat_map(|c| c.points.iter().map(|p| p.1 + p.2))
             .fold(0.5f64, f64::max)
             * 1.1;
+        // Below zero only when a curve goes there (a locomotion policy that walks backwards).
+        let y_min = curves
+            .iter()
+            .flat_map(|c| c.points.iter().map(|p| p.1 - p.2))
+            .fold(0.0f64, f64::min)
+            * 1.1;
         let mut chart = ChartBuilder::on(&area)
             .caption(task, ("sans-serif", 22))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(56)
-            .build_cartesian_2d(0.0..x_max, 0.0..y_max)
+            .build_cartesian_2d(0.0..x_max, y_min..y_max)
             .map_err(plot_err)?;
         chart
             .configure_mesh()
@@ -192,7 +198,7 @@ where
                     c.points
                         .iter()
                         .rev()
-                        .map(|p| (p.0 as f64, (p.1 - p.2).max(0.0))),
+                        .map(|p| (p.0 as f64, (p.1 - p.2).max(y_min))),
                 )
                 .collect();
             chart
@@ -226,7 +232,31 @@ where
     Ok(())
 }
 
-/// Writes `<out>/training-curves.{png,svg,csv}` for the runs under `root`; returns the curves.
+/// The method of the appendix's variant of Figure 4 (DGN on the fixed chain), left out of
+/// the main figure as in the paper.
+pub const APPENDIX_ONLY_METHOD: &str = "dgn-static";
+
+/// Draws `tasks` as `<out>/<stem>.png` and `<out>/<stem>.svg`, one panel per task.
+fn write_figure(
+    out: &Path,
+    stem: &str,
+    tasks: &BTreeMap<String, Vec<MethodCurve>>,
+) -> Result<(), TrainError> {
+    let w = 620 * tasks.len().max(1) as u32;
+    let png = out.join(format!("{stem}.png"));
+    draw(
+        BitMapBackend::new(&png, (w, 480)).into_drawing_area(),
+        tasks,
+    )?;
+    let svg = out.join(format!("{stem}.svg"));
+    draw(SVGBackend::new(&svg, (w, 480)).into_drawing_area(), tasks)
+}
+
+/// Writes, for the runs under `root`: `<out>/training-curves.{png,svg}` (the paper's
+/// Figure 4: every method but [`APPENDIX_ONLY_METHOD`]), `<out>/training-curves-static.{png,svg}`
+/// (its appendix variant: every method, on the tasks that have an [`APPENDIX_ONLY_METHOD`]
+/// run; not written when none has) and `<out>/training-curves.csv` (every curve). Returns
+/// every curve, by task.
 pub fn training_curves(
     root: &Path,
     out: &Path,
@@ -241,14 +271,22 @@ pub fn training_curves(
     let tasks = method_curves(&runs);
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     crate::plot::register_font();
-    let w = 620 * tasks.len().max(1) as u32;
-    let png = out.join("training-curves.png");
-    draw(
-        BitMapBackend::new(&png, (w, 480)).into_drawing_area(),
-        &tasks,
-    )?;
-    let svg = out.join("training-curves.svg");
-    draw(SVGBackend::new(&svg, (w, 480)).into_drawing_area(), &tasks)?;
+    let main: BTreeMap<String, Vec<MethodCurve>> = tasks
+        .iter()
+        .map(|(task, curves)| {
+            let kept = curves.iter().filter(|c| c.method != APPENDIX_ONLY_METHOD);
+            (task.clone(), kept.cloned().collect())
+        })
+        .collect();
+    write_figure(out, "training-curves", &main)?;
+    let with_static: BTreeMap<String, Vec<MethodCurve>> = tasks
+        .iter()
+        .filter(|(_, curves)| curves.iter().any(|c| c.method == APPENDIX_ONLY_METHOD))
+        .map(|(task, curves)| (task.clone(), curves.clone()))
+        .collect();
+    if !with_static.is_empty() {
+        write_figure(out, "training-curves-static", &with_static)?;
+    }
     let mut csv = String::from("task,method,seeds,global_step,normalized_mean,band\n");
     for (task, curves) in &tasks {
         for c in curves {
@@ -296,5 +334,40 @@ mod tests {
         assert_eq!(c.points, vec![(100, 2.0, 1.0)]); // step 200 lacks seed1
         let single = method_curves(&runs[..1]);
         assert_eq!(single["standup"][0].points[1], (200, 2.0, 0.1));
+    }
+
+    #[test]
+    fn the_static_body_variant_is_drawn_only_beside_a_dgn_static_run() {
+        let root = std::env::temp_dir().join(format!("limbs-compare-{}", std::process::id()));
+        let write_run = |task: &str, method: &str, score: f64| {
+            let dir = root.join("models").join(task).join(method).join("seed0");
+            std::fs::create_dir_all(&dir).unwrap();
+            let mut log = crate::metrics::Log::open(&dir, "eval").unwrap();
+            for step in [100, 200] {
+                log.write(&row(step, score, 0.1)).unwrap();
+            }
+        };
+        write_run("standup", "dgn", 2.0);
+        write_run("locomotion", "monolithic-dynamic", -1.0);
+        let out = root.join("out");
+        training_curves(&root.join("models"), &out).unwrap();
+        assert!(out.join("training-curves.png").exists());
+        assert!(!out.join("training-curves-static.png").exists());
+        write_run("standup", APPENDIX_ONLY_METHOD, 1.5);
+        let tasks = training_curves(&root.join("models"), &out).unwrap();
+        assert!(out.join("training-curves-static.png").exists());
+        assert!(out.join("training-curves-static.svg").exists());
+        assert_eq!(tasks["standup"].len(), 2);
+        let csv = std::fs::read_to_string(out.join("training-curves.csv")).unwrap();
+        assert!(csv.contains("standup,dgn-static,1,200,1.5,"), "{csv}");
+        assert!(
+            csv.contains("locomotion,monolithic-dynamic,1,100,-1,"),
+            "{csv}"
+        );
+        // The main figure leaves the static-body DGN out: its SVG names no such curve.
+        let main = std::fs::read_to_string(out.join("training-curves.svg")).unwrap();
+        let variant = std::fs::read_to_string(out.join("training-curves-static.svg")).unwrap();
+        assert!(!main.contains(APPENDIX_ONLY_METHOD) && variant.contains(APPENDIX_ONLY_METHOD));
+        std::fs::remove_dir_all(&root).unwrap();
     }
 }
