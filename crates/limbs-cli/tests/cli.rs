@@ -298,11 +298,39 @@ fn suite_writes_both_tables_deterministically() {
             read("results.csv"),
             read("limb-sweep.csv"),
             read("assembly-sizes-test.csv"),
+            read("tables.csv"),
         )
     };
     let a = run("a");
     let b = run("b");
     assert_eq!(a.2, b.2, "same models, same seeds, same results");
+    assert_eq!(a.5, b.5, "the tables' cells as CSV too");
+    // A cell over several seeds: the mean and std over seeds of the per-seed means.
+    let per_seed: Vec<f64> =
+        a.2.lines()
+            .filter(|l| l.starts_with("locomotion,dgn,seed") && l.contains(",locomotion,"))
+            .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+            .collect();
+    assert!(per_seed.len() >= 2, "{}", a.2);
+    let cell: Vec<&str> =
+        a.5.lines()
+            .find(|l| l.starts_with("table1,locomotion,dgn,locomotion,training,"))
+            .unwrap_or_else(|| panic!("{}", a.5))
+            .split(',')
+            .collect();
+    let k = per_seed.len() as f64;
+    let mean = per_seed.iter().sum::<f64>() / k;
+    let std = (per_seed.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / k).sqrt();
+    assert_eq!(cell[5], per_seed.len().to_string());
+    assert!(
+        (cell[6].parse::<f64>().unwrap() - mean).abs() < 1e-9,
+        "{cell:?}"
+    );
+    assert!(
+        (cell[7].parse::<f64>().unwrap() - std).abs() < 1e-9,
+        "{cell:?}"
+    );
+    assert!(cell[8].parse::<f64>().unwrap() > 0.0, "{cell:?}");
     assert_eq!(a.3, b.3, "the limb sweep too");
     assert_eq!(a.4, b.4, "and the morphology at test");
     // The DGN trained on 6 limbs is swept over 1..=12 limbs.
