@@ -243,6 +243,17 @@ fn plot_draws_the_shipped_models_training_curves() {
         csv.lines().any(|l| l.starts_with("standup,dgn,1,")),
         "{csv}"
     );
+    // The appendix's variant of Figure 4 adds DGN on the fixed chain, which the main
+    // figure leaves out.
+    assert!(
+        csv.lines()
+            .any(|l| l.starts_with("locomotion,dgn-static,1,")),
+        "{csv}"
+    );
+    let main = std::fs::read_to_string(dir.join("training-curves.svg")).unwrap();
+    let variant = std::fs::read_to_string(dir.join("training-curves-static.svg")).unwrap();
+    assert!(!main.contains("dgn-static") && variant.contains("dgn-static"));
+    assert!(text.contains("training-curves-static.png"), "{text}");
     // The appendix's chains of 1..=6 limbs, every point at the same budget.
     let counts = std::fs::read_to_string(dir.join("limb-count.csv")).unwrap();
     for task in ["standup", "locomotion"] {
