@@ -303,6 +303,11 @@ fn over_seeds(cells: &[&Cell]) -> Option<Aggregate> {
     })
 }
 
+/// A CSV field: the number in full precision, or empty when there is none.
+fn csv_number(x: Option<f64>) -> String {
+    x.map(|v| v.to_string()).unwrap_or_default()
+}
+
 /// Header of `tables.csv`: one row per cell of Tables 1 and 2.
 const TABLES_CSV_HEADER: &str = "table,task,method,scenario,kind,seeds,normalized_mean,\
     std_over_seeds,std_over_episodes,raw_mean,retained_percent\n";
@@ -373,7 +378,7 @@ fn write_table(
                             (false, Some(b)) if b > 1e-9 => Some(100.0 * a.mean / b),
                             _ => None,
                         };
-                        let f = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+                        let f = csv_number;
                         rows_csv.push(format!(
                             "{table},{},{m},{scen},{kind},{},{},{},{},{},{}\n",
                             sec.task,
@@ -521,7 +526,7 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
     std::fs::write(out.join("tables.csv"), tables_csv)?;
     let mut csv = String::from("task,method,seed,scenario,normalized_mean,normalized_std,raw_mean,raw_std,mean_assembly_size,note\n");
     for c in &cells {
-        let f = |x: Option<f64>| x.map(|v| v.to_string()).unwrap_or_default();
+        let f = csv_number;
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
             c.task,
