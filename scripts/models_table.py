@@ -3,7 +3,8 @@
 
 Usage: python3 scripts/models_table.py [models]
 
-For every `<task>/<method>/seed<k>/` (the paper's training tasks) and every
+For every `<task>/<method>/seed<k>/` (the paper's training tasks; methods in name order,
+whatever folders exist) and every
 `limb-count/<task>/limbs<k>/` folder that holds a `final.safetensors`, one row:
 env steps (the last `global_step` of `metrics.csv`), wall-clock and peak RSS (from the
 `/usr/bin/time -v` lines in `train.log`), the commit the binary was built from (the
@@ -18,15 +19,6 @@ import re
 import sys
 
 TASKS = ["standup", "standup-wind", "locomotion"]
-METHODS = [
-    "dgn",
-    "dgn-nomsg",
-    "dgn-topdown",
-    "dgn-both",
-    "monolithic-dynamic",
-    "monolithic-fixed",
-    "dgn-static",
-]
 
 
 def last_row(path):
@@ -106,8 +98,10 @@ def main():
     )
     print(header.format("task / method / seed"))
     for task in TASKS:
-        for method in METHODS:
-            folder = os.path.join(root, task, method)
+        task_dir = os.path.join(root, task)
+        methods = sorted(os.listdir(task_dir)) if os.path.isdir(task_dir) else []
+        for method in methods:
+            folder = os.path.join(task_dir, method)
             for seed in seeds(folder, "seed"):
                 print(row(f"{task} / {method} / {seed}", os.path.join(folder, seed)))
     print()

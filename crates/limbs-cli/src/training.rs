@@ -217,8 +217,8 @@ pub fn record_model(
 
 /// `limbs plot`: the training curves of a models tree, with the last evaluation per method.
 pub fn plot(models: &str, out: &str) -> Result<()> {
-    let tasks = limbs_train::compare::training_curves(Path::new(models), Path::new(out))?;
-    for (task, curves) in &tasks {
+    let drawn = limbs_train::compare::training_curves(Path::new(models), Path::new(out))?;
+    for (task, curves) in &drawn.tasks {
         for c in curves {
             if let Some(&(step, mean, band)) = c.points.last() {
                 println!(
@@ -228,11 +228,10 @@ pub fn plot(models: &str, out: &str) -> Result<()> {
             }
         }
     }
-    println!("wrote {out}/training-curves.png, .svg and .csv");
-    let static_method = limbs_train::compare::APPENDIX_ONLY_METHOD;
-    if tasks.values().flatten().any(|c| c.method == static_method) {
-        println!("wrote {out}/training-curves-static.png and .svg (with {static_method})");
+    for stem in &drawn.figures {
+        println!("wrote {out}/{stem}.png and .svg");
     }
+    println!("wrote {out}/training-curves.csv (every method's curve)");
     let (root, dir) = (Path::new(models), Path::new(out));
     let panels = limbs_train::appendix::assembly_sizes_over_training(root, dir)?;
     if !panels.is_empty() {

@@ -236,6 +236,16 @@ where
 /// the main figure as in the paper.
 pub const APPENDIX_ONLY_METHOD: &str = "dgn-static";
 
+/// What [`training_curves`] drew.
+#[derive(Debug, Clone)]
+pub struct TrainingCurves {
+    /// Every method's curve (all methods, [`APPENDIX_ONLY_METHOD`] included), by task.
+    pub tasks: BTreeMap<String, Vec<MethodCurve>>,
+    /// The stems of the figures written under `out`, each as `.png` and `.svg`:
+    /// `training-curves`, then `training-curves-static` where a static-body run exists.
+    pub figures: Vec<&'static str>,
+}
+
 /// Draws `tasks` as `<out>/<stem>.png` and `<out>/<stem>.svg`, one panel per task.
 fn write_figure(
     out: &Path,
@@ -256,11 +266,8 @@ fn write_figure(
 /// Figure 4: every method but [`APPENDIX_ONLY_METHOD`]), `<out>/training-curves-static.{png,svg}`
 /// (its appendix variant: every method, on the tasks that have an [`APPENDIX_ONLY_METHOD`]
 /// run; not written when none has) and `<out>/training-curves.csv` (every curve). Returns
-/// every curve, by task.
-pub fn training_curves(
-    root: &Path,
-    out: &Path,
-) -> Result<BTreeMap<String, Vec<MethodCurve>>, TrainError> {
+/// every curve, by task, and the stems of the figures it wrote.
+pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, TrainError> {
     let runs = discover(root)?;
     if runs.is_empty() {
         return Err(TrainError::Io {
@@ -279,6 +286,7 @@ pub fn training_curves(
         })
         .collect();
     write_figure(out, "training-curves", &main)?;
+    let mut figures = vec!["training-curves"];
     let with_static: BTreeMap<String, Vec<MethodCurve>> = tasks
         .iter()
         .filter(|(_, curves)| curves.iter().any(|c| c.method == APPENDIX_ONLY_METHOD))
@@ -286,6 +294,7 @@ pub fn training_curves(
         .collect();
     if !with_static.is_empty() {
         write_figure(out, "training-curves-static", &with_static)?;
+        figures.push("training-curves-static");
     }
     let mut csv = String::from("task,method,seeds,global_step,normalized_mean,band\n");
     for (task, curves) in &tasks {
@@ -300,7 +309,7 @@ pub fn training_curves(
     }
     let path = out.join("training-curves.csv");
     std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
-    Ok(tasks)
+    Ok(TrainingCurves { tasks, figures })
 }
 
 #[cfg(test)]
@@ -350,11 +359,14 @@ mod tests {
         write_run("standup", "dgn", 2.0);
         write_run("locomotion", "monolithic-dynamic", -1.0);
         let out = root.join("out");
-        training_curves(&root.join("models"), &out).unwrap();
+        let drawn = training_curves(&root.join("models"), &out).unwrap();
+        assert_eq!(drawn.figures, ["training-curves"]);
         assert!(out.join("training-curves.png").exists());
         assert!(!out.join("training-curves-static.png").exists());
         write_run("standup", APPENDIX_ONLY_METHOD, 1.5);
-        let tasks = training_curves(&root.join("models"), &out).unwrap();
+        let drawn = training_curves(&root.join("models"), &out).unwrap();
+        assert_eq!(drawn.figures, ["training-curves", "training-curves-static"]);
+        let tasks = drawn.tasks;
         assert!(out.join("training-curves-static.png").exists());
         assert!(out.join("training-curves-static.svg").exists());
         assert_eq!(tasks["standup"].len(), 2);
