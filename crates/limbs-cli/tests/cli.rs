@@ -239,15 +239,20 @@ fn plot_draws_the_shipped_models_training_curves() {
     let png = std::fs::read(dir.join("training-curves.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG"));
     let csv = std::fs::read_to_string(dir.join("training-curves.csv")).unwrap();
+    // task,method,seeds,...: the stand-up DGN's curve, over however many seeds are shipped.
+    let fields = |l: &str| l.split(',').map(str::to_owned).collect::<Vec<_>>();
     assert!(
-        csv.lines().any(|l| l.starts_with("standup,dgn,1,")),
+        csv.lines().map(fields).any(|f| f[0] == "standup"
+            && f[1] == "dgn"
+            && f[2].parse::<usize>().is_ok_and(|n| n >= 1)),
         "{csv}"
     );
     // The appendix's variant of Figure 4 adds DGN on the fixed chain, which the main
     // figure leaves out.
     assert!(
         csv.lines()
-            .any(|l| l.starts_with("locomotion,dgn-static,1,")),
+            .map(fields)
+            .any(|f| f[0] == "locomotion" && f[1] == "dgn-static"),
         "{csv}"
     );
     let main = std::fs::read_to_string(dir.join("training-curves.svg")).unwrap();
@@ -345,10 +350,13 @@ fn suite_writes_both_tables_deterministically() {
     assert_eq!(a.3, b.3, "the limb sweep too");
     assert_eq!(a.4, b.4, "and the morphology at test");
     // The DGN trained on 6 limbs is swept over 1..=12 limbs.
+    // limb-sweep.csv: task,method,seeds,limbs,...
     for k in [1, 6, 12] {
         assert!(
-            a.3.lines()
-                .any(|l| l.starts_with(&format!("standup,dgn,1,{k},"))),
+            a.3.lines().any(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                f[..2] == ["standup", "dgn"] && f[3] == k.to_string()
+            }),
             "{}",
             a.3
         );
