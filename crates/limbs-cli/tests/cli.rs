@@ -2,6 +2,11 @@
 
 use std::process::Command;
 
+/// The comma-separated fields of one line of the CLI's CSV outputs (none quote commas).
+fn csv_fields(line: &str) -> Vec<&str> {
+    line.split(',').collect()
+}
+
 fn limbs(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_limbs"))
         .args(args)
@@ -240,9 +245,8 @@ fn plot_draws_the_shipped_models_training_curves() {
     assert!(png.starts_with(b"\x89PNG"));
     let csv = std::fs::read_to_string(dir.join("training-curves.csv")).unwrap();
     // task,method,seeds,...: the stand-up DGN's curve, over however many seeds are shipped.
-    let fields = |l: &str| l.split(',').map(str::to_owned).collect::<Vec<_>>();
     assert!(
-        csv.lines().map(fields).any(|f| f[0] == "standup"
+        csv.lines().map(csv_fields).any(|f| f[0] == "standup"
             && f[1] == "dgn"
             && f[2].parse::<usize>().is_ok_and(|n| n >= 1)),
         "{csv}"
@@ -251,7 +255,7 @@ fn plot_draws_the_shipped_models_training_curves() {
     // figure leaves out.
     assert!(
         csv.lines()
-            .map(fields)
+            .map(csv_fields)
             .any(|f| f[0] == "locomotion" && f[1] == "dgn-static"),
         "{csv}"
     );
@@ -275,7 +279,7 @@ fn plot_draws_the_shipped_models_training_curves() {
     let sizes = std::fs::read_to_string(dir.join("assembly-sizes-training.csv")).unwrap();
     let mut per_bin: std::collections::BTreeMap<(String, String, String), f64> = Default::default();
     for l in sizes.lines().skip(1) {
-        let f: Vec<&str> = l.split(',').collect();
+        let f = csv_fields(l);
         *per_bin
             .entry((f[0].into(), f[1].into(), f[3].into()))
             .or_default() += f[5].parse::<f64>().unwrap();
@@ -353,10 +357,9 @@ fn suite_writes_both_tables_deterministically() {
     // limb-sweep.csv: task,method,seeds,limbs,...
     for k in [1, 6, 12] {
         assert!(
-            a.3.lines().any(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                f[..2] == ["standup", "dgn"] && f[3] == k.to_string()
-            }),
+            a.3.lines()
+                .map(csv_fields)
+                .any(|f| f[..2] == ["standup", "dgn"] && f[3] == k.to_string()),
             "{}",
             a.3
         );
