@@ -246,9 +246,9 @@ fn plot_draws_the_shipped_models_training_curves() {
     let csv = std::fs::read_to_string(dir.join("training-curves.csv")).unwrap();
     // task,method,seeds,...: the stand-up DGN's curve, over however many seeds are shipped.
     assert!(
-        csv.lines().map(csv_fields).any(|f| f[0] == "standup"
-            && f[1] == "dgn"
-            && f[2].parse::<usize>().is_ok_and(|n| n >= 1)),
+        csv.lines()
+            .map(csv_fields)
+            .any(|f| f[..2] == ["standup", "dgn"] && f[2].parse::<usize>().is_ok_and(|n| n >= 1)),
         "{csv}"
     );
     // The appendix's variant of Figure 4 adds DGN on the fixed chain, which the main
@@ -256,7 +256,7 @@ fn plot_draws_the_shipped_models_training_curves() {
     assert!(
         csv.lines()
             .map(csv_fields)
-            .any(|f| f[0] == "locomotion" && f[1] == "dgn-static"),
+            .any(|f| f[..2] == ["locomotion", "dgn-static"]),
         "{csv}"
     );
     let main = std::fs::read_to_string(dir.join("training-curves.svg")).unwrap();
