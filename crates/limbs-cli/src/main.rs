@@ -54,8 +54,15 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     fn load(&self) -> Result<limbs_sim::EnvConfig> {
-        let cfg = limbs_sim::scenario::load(&self.scenario)?;
-        Ok(cfg.with_overrides(&self.overrides)?)
+        self.load_after(&[])
+    }
+
+    /// Loads the scenario with `first` applied before the command line's `--set`s: a trained
+    /// model's own training overrides (`episode.morphology=chain` for the fixed-body
+    /// baselines), which a `--set` of the same key can still change.
+    fn load_after(&self, first: &[String]) -> Result<limbs_sim::EnvConfig> {
+        let all: Vec<String> = first.iter().chain(&self.overrides).cloned().collect();
+        Ok(limbs_sim::scenario::load(&self.scenario)?.with_overrides(&all)?)
     }
 }
 
@@ -71,7 +78,8 @@ enum Command {
     Record {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// A run folder or checkpoint of a trained model (instead of --policy).
+        /// A run folder or checkpoint of a trained model (instead of --policy); its training
+        /// overrides apply to the scenario before any --set.
         #[arg(long)]
         model: Option<String>,
         /// Hand-written policy that acts when no --model is given.
@@ -96,7 +104,8 @@ enum Command {
     Eval {
         #[command(flatten)]
         scenario: ScenarioArgs,
-        /// A run folder or checkpoint file of a trained model (instead of --policy).
+        /// A run folder or checkpoint file of a trained model (instead of --policy); its
+        /// training overrides apply to the scenario before any --set.
         #[arg(long)]
         model: Option<String>,
         /// Hand-written policy that acts when no --model is given.

@@ -101,6 +101,21 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// The scenario a trained model is tested on: its training overrides (e.g. the fixed chain of
+/// the fixed-body baselines) first, then the command line's `--set`s, as `limbs suite` does.
+/// Says on stderr which training overrides it applied.
+fn load_for_model(scenario: &ScenarioArgs, training: &[String]) -> Result<limbs_sim::EnvConfig> {
+    if !training.is_empty() {
+        eprintln!(
+            "applying the model's training overrides before --set: {}",
+            training.join(" ")
+        );
+    }
+    scenario
+        .load_after(training)
+        .with_context(|| format!("{} with the model's training overrides", scenario.scenario))
+}
+
 /// Runs `limbs eval --model`.
 pub fn eval_model(
     model: &str,
@@ -115,7 +130,8 @@ pub fn eval_model(
         bail!("--episodes must be at least 1");
     }
     let loaded = trainer::load_model(Path::new(model))?;
-    let env_cfg = scenario.load()?;
+    let training_overrides = &loaded.meta.config.env.overrides;
+    let env_cfg = load_for_model(scenario, training_overrides)?;
     let r = evaluate(
         &loaded.policy,
         &loaded.obs_rms,
@@ -139,7 +155,8 @@ pub fn eval_model(
     );
     if let Some(path) = out {
         let json = serde_json::json!({
-            "model": model, "scenario": scenario.scenario, "overrides": scenario.overrides,
+            "model": model, "scenario": scenario.scenario,
+            "training_overrides": training_overrides, "overrides": scenario.overrides,
             "episodes": episodes, "steps": steps, "seed": seed, "deterministic": deterministic,
             "score_mean": sm, "score_std": ss, "normalized_mean": nm, "normalized_std": ns,
             "mean_assembly_size": am, "unstable_episodes": r.unstable, "scores": r.scores,
@@ -168,7 +185,7 @@ pub fn record_model(
     use limbs_train::rollout::{forward_rows, log_std_of, to_actions, OBS_CLIP};
     use rand::SeedableRng;
     let loaded = trainer::load_model(Path::new(model))?;
-    let mut cfg = scenario.load()?;
+    let mut cfg = load_for_model(scenario, &loaded.meta.config.env.overrides)?;
     cfg.episode.max_steps = cfg.episode.max_steps.max(steps);
     let n = cfg.episode.num_limbs;
     if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {

@@ -116,13 +116,56 @@ fn scripted_chain_evaluation_reports_its_score() {
     ]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    let norm: f64 = text
-        .split("normalised ")
+    assert!(summary_number(&text, "normalised ") > 4.0, "{text}");
+}
+
+/// The number after `key` in a `limbs eval` summary line.
+fn summary_number(text: &str, key: &str) -> f64 {
+    text.split(key)
         .nth(1)
-        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.split(|c: char| c.is_whitespace() || c == ',').next())
         .and_then(|s| s.parse().ok())
-        .expect("normalised score in output");
-    assert!(norm > 4.0, "{text}");
+        .unwrap_or_else(|| panic!("`{key}` and a number in: {text}"))
+}
+
+#[test]
+fn eval_tests_a_fixed_body_model_on_the_body_it_was_trained_on() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/locomotion/monolithic-fixed/seed0"
+    );
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--model",
+            model,
+            "--scenario",
+            "locomotion",
+            "--deterministic",
+            "--episodes",
+            "2",
+            "--steps",
+            "100",
+        ];
+        args.extend_from_slice(extra);
+        let out = limbs(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (
+            String::from_utf8(out.stdout).unwrap(),
+            String::from_utf8(out.stderr).unwrap(),
+        )
+    };
+    // The run was trained with `episode.morphology=chain`: the six limbs stay one assembly.
+    let (text, err) = eval(&[]);
+    assert!(err.contains("episode.morphology=chain"), "{err}");
+    assert_eq!(summary_number(&text, "mean assembly size "), 6.0, "{text}");
+    // A --set of the same key comes after the training overrides and wins.
+    let (text, _) = eval(&["--set", "episode.morphology=dynamic"]);
+    assert!(summary_number(&text, "mean assembly size ") < 6.0, "{text}");
 }
 
 #[test]
