@@ -49,8 +49,9 @@ pub fn new_world(cfg: &EnvConfig) -> PhysicsWorld {
     world
 }
 
-/// Inserts the ground boxes of `terrain` as fixed colliders; walls are frictionless (the
-/// `Min` combine rule makes the contact take the wall's zero).
+/// Inserts the ground boxes of `terrain` as fixed colliders with friction `friction` times
+/// each box's factor: walls are frictionless, the pit floor has `terrain.pit_friction_factor`
+/// (the `Min` combine rule makes a contact take the ground's coefficient when it is lower).
 pub fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f32) {
     for b in terrain.boxes() {
         let half = Vector::new(
@@ -65,7 +66,7 @@ pub fn insert_ground(world: &mut PhysicsWorld, terrain: &Terrain, friction: f32)
         );
         let collider = ColliderBuilder::cuboid(half.x, half.y, half.z)
             .translation(centre)
-            .friction(if b.wall { 0.0 } else { friction })
+            .friction(friction * b.friction_factor)
             .friction_combine_rule(CoefficientCombineRule::Min)
             .restitution(0.0)
             .user_data(GROUND_USER_DATA)

@@ -37,6 +37,11 @@ pub struct TerrainConfig {
     pub tiles_y: usize,
     /// Depth (m) of the pit floor below z = 0. Default 3.
     pub pit_depth: f32,
+    /// Friction of the pit floor (under holes and beyond the grid) as a fraction of
+    /// `world.friction`, in [0, 1]. Default 1 (the same as the tiles). At 0, limbs that fall
+    /// off the grid keep the horizontal momentum they left with but cannot push themselves
+    /// along, as when the paper's limbs left its finite terrain (docs/pilots/locomotion-ice.md).
+    pub pit_friction_factor: f32,
     /// X (m) from which the generator's features begin; tiles whose centre lies before it are
     /// flat at height 0 (so that limbs spawn on clear ground). `None`: everywhere. Default `None`.
     pub feature_start: Option<f32>,
@@ -59,6 +64,7 @@ impl Default for TerrainConfig {
             tiles_x: 40,
             tiles_y: 40,
             pit_depth: 3.0,
+            pit_friction_factor: 1.0,
             feature_start: None,
             spawn_x: 0.0,
             edge_wall_height: 0.0,
@@ -267,6 +273,14 @@ impl TerrainConfig {
                 "a depth in [0.5, 100] m",
             ));
         }
+        let f = self.pit_friction_factor;
+        if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+            return Err(SimError::invalid(
+                "terrain.pit_friction_factor",
+                f,
+                "a fraction of world.friction in [0, 1]",
+            ));
+        }
         if !(self.edge_wall_height.is_finite() && (0.0..=100.0).contains(&self.edge_wall_height)) {
             return Err(SimError::invalid(
                 "terrain.edge_wall_height",
@@ -369,6 +383,9 @@ pub struct Terrain {
     pub heights: Vec<Option<f32>>,
     /// Z (m) of the top of the pit floor.
     pub pit_floor: f32,
+    /// Friction of the pit floor as a fraction of the world's (1: the same as the tiles).
+    #[serde(default = "one")]
+    pub pit_friction_factor: f32,
     /// Height (m) above the highest tile of the walls along the grid's edges; 0 for none.
     #[serde(default)]
     pub edge_wall_height: f32,
@@ -381,8 +398,15 @@ pub struct GroundBox {
     pub min: [f32; 3],
     /// Upper corner (x, y, z).
     pub max: [f32; 3],
-    /// A frictionless wall (edge and pit walls), so that limbs cannot climb it like wheels.
-    pub wall: bool,
+    /// Friction of the box as a fraction of the world's (`world.friction`): 1 for tiles, 0 for
+    /// walls (edge and pit walls, so that limbs cannot climb them like wheels), and
+    /// `terrain.pit_friction_factor` for the pit floor.
+    pub friction_factor: f32,
+}
+
+/// Serde default of [`Terrain::pit_friction_factor`] for recordings made before it existed.
+fn one() -> f32 {
+    1.0
 }
 
 /// Four frictionless walls of thickness `t` just outside the rectangle `[x0, x1] × [y0, y1]`.
@@ -390,7 +414,7 @@ fn walls(x0: f32, x1: f32, y0: f32, y1: f32, z0: f32, z1: f32, t: f32) -> [Groun
     let b = |min: [f32; 3], max: [f32; 3]| GroundBox {
         min,
         max,
-        wall: true,
+        friction_factor: 0.0,
     };
     [
         b([x0 - t, y0 - t, z0], [x0, y1 + t, z1]),
@@ -472,6 +496,7 @@ impl Terrain {
             tiles_y: ny,
             heights,
             pit_floor: -cfg.pit_depth,
+            pit_friction_factor: cfg.pit_friction_factor,
             edge_wall_height: cfg.edge_wall_height,
         }
     }
@@ -613,7 +638,7 @@ impl Terrain {
                         self.y_min + (y1 + 1) as f32 * ts,
                         top.max(self.pit_floor + 0.01),
                     ],
-                    wall: false,
+                    friction_factor: 1.0,
                 });
             }
         }
@@ -629,7 +654,7 @@ impl Terrain {
         out.push(GroundBox {
             min: [x0, y0, z0],
             max: [x1, y1, self.pit_floor],
-            wall: false,
+            friction_factor: self.pit_friction_factor,
         });
         out
     }
