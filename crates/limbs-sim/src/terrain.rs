@@ -773,6 +773,30 @@ mod tests {
     }
 
     #[test]
+    fn pit_floor_friction_is_configurable_and_checked() {
+        let mut cfg = TerrainConfig {
+            pit_friction_factor: 0.25,
+            ..TerrainConfig::default()
+        };
+        let t = Terrain::generate(&cfg, &mut ChaCha8Rng::seed_from_u64(1));
+        let boxes = t.boxes();
+        let (floor, rest) = boxes.split_last().unwrap();
+        assert_eq!(floor.max[2], t.pit_floor);
+        assert_eq!(floor.friction_factor, 0.25);
+        // Tiles keep the world's friction and walls have none.
+        assert!(rest
+            .iter()
+            .all(|b| b.friction_factor == 1.0 || b.friction_factor == 0.0));
+        assert_eq!(rest.iter().filter(|b| b.friction_factor == 0.0).count(), 4);
+        cfg.pit_friction_factor = 1.5;
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("terrain.pit_friction_factor") && e.contains("[0, 1]"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn level_ground_is_merged_into_capped_boxes() {
         let t = gen(Generator::Flat);
         // 40 x 40 tiles of 1 m in 4 m squares, four walls and the pit floor.

@@ -82,6 +82,36 @@ fn limb_at_rest_on_flat_ground_stays_at_rest() {
     );
 }
 
+/// X distance (m) and final X velocity (m/s) of a limb sliding along +X at 2 m/s for 1 s
+/// on the pit floor beyond the grid, with the pit floor's friction factor `factor`.
+fn slide_on_pit_floor(factor: f32) -> (f32, f32) {
+    let mut c = flat(1);
+    c.terrain.pit_friction_factor = factor;
+    let mut env = Env::new(c, 0).unwrap();
+    let t = env.terrain();
+    let (x0, z) = (t.x_max() + 5.0, t.pit_floor + 0.1 + 0.002);
+    env.place_limb(0, [x0, 0.0, z], along_x(), [2.0, 0.0, 0.0])
+        .unwrap();
+    for _ in 0..50 {
+        env.step(&idle(1)).unwrap();
+    }
+    let s = env.limb_states()[0];
+    (s.position[0] - x0, s.linear_velocity[0])
+}
+
+#[test]
+fn a_frictionless_pit_floor_keeps_a_sliding_limbs_momentum() {
+    // World friction 0.6 stops a 2 m/s slide within 2 / (0.6 g) = 0.34 s, after 0.34 m.
+    let (dx, vx) = slide_on_pit_floor(1.0);
+    assert!(dx < 0.5 && vx.abs() < 0.05, "dx {dx} m, vx {vx} m/s");
+    // On ice nothing slows it: 2 m in 1 s.
+    let (dx, vx) = slide_on_pit_floor(0.0);
+    assert!(
+        (dx - 2.0).abs() < 0.05 && (vx - 2.0).abs() < 0.02,
+        "dx {dx} m, vx {vx} m/s"
+    );
+}
+
 #[test]
 fn touch_reports_nothing_in_the_air_and_limb_on_contact() {
     let mut env = Env::new(flat(2), 0).unwrap();
