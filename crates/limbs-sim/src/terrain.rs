@@ -384,7 +384,7 @@ pub struct Terrain {
     /// Z (m) of the top of the pit floor.
     pub pit_floor: f32,
     /// Friction of the pit floor as a fraction of the world's (1: the same as the tiles).
-    #[serde(default = "one")]
+    #[serde(default = "default_pit_friction_factor")]
     pub pit_friction_factor: f32,
     /// Height (m) above the highest tile of the walls along the grid's edges; 0 for none.
     #[serde(default)]
@@ -405,7 +405,7 @@ pub struct GroundBox {
 }
 
 /// Serde default of [`Terrain::pit_friction_factor`] for recordings made before it existed.
-fn one() -> f32 {
+fn default_pit_friction_factor() -> f32 {
     1.0
 }
 
