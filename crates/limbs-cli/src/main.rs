@@ -54,15 +54,8 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     fn load(&self) -> Result<limbs_sim::EnvConfig> {
-        self.load_after(&[])
-    }
-
-    /// Loads the scenario with `first` applied before the command line's `--set`s: a trained
-    /// model's own training overrides (`episode.morphology=chain` for the fixed-body
-    /// baselines), which a `--set` of the same key can still change.
-    fn load_after(&self, first: &[String]) -> Result<limbs_sim::EnvConfig> {
-        let all: Vec<String> = first.iter().chain(&self.overrides).cloned().collect();
-        Ok(limbs_sim::scenario::load(&self.scenario)?.with_overrides(&all)?)
+        let cfg = limbs_sim::scenario::load(&self.scenario)?;
+        Ok(cfg.with_overrides(&self.overrides)?)
     }
 }
 

@@ -101,9 +101,22 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     Ok(())
 }
 
-/// The scenario a trained model is tested on: its training overrides (e.g. the fixed chain of
-/// the fixed-body baselines) first, then the command line's `--set`s, as `limbs suite` does.
-/// Says on stderr which training overrides it applied.
+/// The scenario `name` as a trained model is tested on, by `limbs eval`, `limbs record` and
+/// `limbs suite`: the model's training overrides (`training`, e.g. the fixed chain of the
+/// fixed-body baselines) first, then `extra`, which can change them.
+pub(crate) fn model_scenario(
+    name: &str,
+    training: &[String],
+    extra: &[String],
+) -> Result<limbs_sim::EnvConfig> {
+    let all: Vec<String> = training.iter().chain(extra).cloned().collect();
+    limbs_sim::scenario::load(name)?
+        .with_overrides(&all)
+        .with_context(|| format!("{name} with the model's training overrides"))
+}
+
+/// [`model_scenario`] with the command line's `--set`s; says on stderr which training
+/// overrides it applied.
 fn load_for_model(scenario: &ScenarioArgs, training: &[String]) -> Result<limbs_sim::EnvConfig> {
     if !training.is_empty() {
         eprintln!(
@@ -111,9 +124,7 @@ fn load_for_model(scenario: &ScenarioArgs, training: &[String]) -> Result<limbs_
             training.join(" ")
         );
     }
-    scenario
-        .load_after(training)
-        .with_context(|| format!("{} with the model's training overrides", scenario.scenario))
+    model_scenario(&scenario.scenario, training, &scenario.overrides)
 }
 
 /// Runs `limbs eval --model`.

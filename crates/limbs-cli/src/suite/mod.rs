@@ -21,6 +21,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use crate::training::model_scenario;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use limbs_train::evaluate::{evaluate, mean_std, EvalSpec};
@@ -210,13 +211,11 @@ fn evaluate_pair(
     args: &SuiteArgs,
 ) -> Result<PairResult> {
     let loaded = load_model(model).with_context(|| format!("loading {}", model.display()))?;
-    let mut overrides = loaded.meta.config.env.overrides.clone();
-    if let Some(k) = limbs {
-        overrides.push(format!("episode.num_limbs={k}"));
-    }
-    let cfg = limbs_sim::scenario::load(scenario)?
-        .with_overrides(&overrides)
-        .with_context(|| format!("{scenario} with the model's training overrides"))?;
+    let limb_count: Vec<String> = limbs
+        .map(|k| format!("episode.num_limbs={k}"))
+        .into_iter()
+        .collect();
+    let cfg = model_scenario(scenario, &loaded.meta.config.env.overrides, &limb_count)?;
     let n = cfg.episode.num_limbs;
     if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
         return Ok((
