@@ -167,10 +167,8 @@ fn learning_bench(repeats: usize) -> Result<()> {
         let (obs, parents) = sample_graphs(16, 1)?;
         let device = cpu();
         let policy = Policy::new(
-            &PolicyConfig {
-                kind,
-                ..Default::default()
-            },
+            kind,
+            &PolicyConfig::default(),
             limbs_sim::OBS_DIM,
             6,
             0,
@@ -194,10 +192,8 @@ fn learning_bench(repeats: usize) -> Result<()> {
         let (obs, parents) = sample_graphs(2048, 2)?;
         let ad = cpu().autodiff();
         let mut policy = Policy::new(
-            &PolicyConfig {
-                kind,
-                ..Default::default()
-            },
+            kind,
+            &PolicyConfig::default(),
             limbs_sim::OBS_DIM,
             6,
             0,

@@ -1,16 +1,82 @@
-//! `limbs scenarios`, `limbs record` and `limbs eval` with the hand-written controllers.
+//! `limbs scenarios`, `limbs record` and `limbs eval`: one path each for every kind of
+//! controller — a trained model (`--model`) or a hand-written one (`--policy`).
+
+use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use limbs_sim::controllers::{run_episode, Controller, RandomController, UprightController};
-use limbs_sim::record::Recorder;
-use limbs_sim::{scenario, Env, LimbAction};
+use limbs_policy::ActionMode;
+use limbs_sim::controllers::{Controller, RandomController, UprightController};
+use limbs_sim::record::record_episode;
+use limbs_sim::{evaluate, scenario, EnvConfig, EvalSpec};
 
 use crate::{PolicyName, ScenarioArgs};
 
-fn controller(policy: PolicyName, seed: u64) -> Box<dyn Controller> {
-    match policy {
-        PolicyName::Random => Box::new(RandomController::new(seed ^ 0xA5A5_A5A5)),
-        PolicyName::Scripted => Box::new(UprightController::default()),
+/// Who acts: a trained model or a hand-written policy.
+pub struct Actor<'a> {
+    /// A run folder or checkpoint file; `None`: `policy` acts.
+    pub model: Option<&'a str>,
+    /// The hand-written policy acting when there is no model.
+    pub policy: PolicyName,
+    /// With a model: mean torques and thresholded link decisions instead of sampling.
+    pub deterministic: bool,
+}
+
+/// A controller ready to act, the scenario it acts in and its label.
+struct Acting {
+    controller: Box<dyn Controller>,
+    env: EnvConfig,
+    label: String,
+    /// For a model: its method and the training overrides it brought (for `--out`).
+    model: Option<(String, Vec<String>)>,
+}
+
+impl Actor<'_> {
+    /// Builds the controller and the scenario it acts in: for a model, the scenario as the
+    /// model is tested on (its training overrides and body, then `--set`), announced on
+    /// stderr; for a hand-written policy, the scenario with `--set`.
+    fn prepare(&self, args: &ScenarioArgs) -> Result<Acting> {
+        let Some(model) = self.model else {
+            let controller: Box<dyn Controller> = match self.policy {
+                PolicyName::Random => Box::new(RandomController::new(0)),
+                PolicyName::Scripted => Box::new(UprightController::default()),
+            };
+            return Ok(Acting {
+                controller,
+                env: args.load()?,
+                label: self.policy.as_str().into(),
+                model: None,
+            });
+        };
+        let loaded = limbs_train::load_model(Path::new(model))?;
+        let cfg = &loaded.meta.config;
+        let method = cfg.method;
+        let training = cfg.env.overrides.clone();
+        let fixed = method.body() == limbs_policy::Body::FixedChain;
+        if !training.is_empty() || fixed {
+            eprintln!(
+                "testing as trained, before --set: the {method} body{}{}",
+                if fixed { " (a fixed chain)" } else { "" },
+                if training.is_empty() {
+                    String::new()
+                } else {
+                    format!(", training overrides {}", training.join(" "))
+                }
+            );
+        }
+        let env = loaded
+            .test_scenario(&args.scenario, &args.overrides)
+            .with_context(|| format!("{} as {model} is tested on it", args.scenario))?;
+        let mode = if self.deterministic {
+            ActionMode::Deterministic
+        } else {
+            ActionMode::Sampled
+        };
+        Ok(Acting {
+            controller: Box::new(loaded.into_agent(mode)),
+            env,
+            label: format!("{method} ({model})"),
+            model: Some((method.name().into(), training)),
+        })
     }
 }
 
@@ -31,35 +97,30 @@ pub fn scenarios(show: Option<&str>) -> Result<()> {
     Ok(())
 }
 
-/// Records one episode.
+/// Records one episode (arena seed `seed`) of whoever acts.
 pub fn record(
+    actor: &Actor,
     args: &ScenarioArgs,
-    policy: PolicyName,
     seed: u64,
     steps: usize,
     out: &str,
     html: Option<&str>,
 ) -> Result<()> {
-    let cfg = args.load()?;
-    let mut env = Env::new(cfg, seed)?;
-    let mut ctl = controller(policy, seed);
-    let mut rec = Recorder::new(&env, &args.scenario, policy.as_str(), seed);
-    let mut actions = vec![LimbAction::default(); env.num_limbs()];
-    for _ in 0..steps {
-        ctl.act(&env, &mut actions);
-        let o = env.step(&actions)?;
-        rec.push(&env, &actions);
-        if o.terminated || o.truncated {
-            break;
-        }
-    }
-    let rec = rec.finish(&env);
+    let mut a = actor.prepare(args)?;
+    let rec = record_episode(
+        a.controller.as_mut(),
+        a.env,
+        seed,
+        steps,
+        &args.scenario,
+        &a.label,
+    )?;
     crate::viewing::save_recording(&rec, out, html)?;
     println!(
         "recorded {} steps of {} ({}) to {out}: score {:.2}, normalised {:.3}, max assembly {}",
         rec.frames.len() - 1,
         args.scenario,
-        policy.as_str(),
+        a.label,
         rec.summary.stats.score,
         rec.summary.normalized_score,
         rec.summary.stats.max_assembly_size
@@ -67,18 +128,10 @@ pub fn record(
     Ok(())
 }
 
-/// Mean and (population) standard deviation.
-pub fn mean_std(xs: &[f64]) -> (f64, f64) {
-    let n = xs.len().max(1) as f64;
-    let m = xs.iter().sum::<f64>() / n;
-    let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
-    (m, v.sqrt())
-}
-
-/// Evaluates a hand-written policy over several seeded episodes.
+/// Evaluates whoever acts over `episodes` seeded episodes stepped together.
 pub fn eval(
+    actor: &Actor,
     args: &ScenarioArgs,
-    policy: PolicyName,
     episodes: usize,
     steps: usize,
     seed: u64,
@@ -87,38 +140,46 @@ pub fn eval(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let mut cfg = args.load()?;
-    cfg.episode.max_steps = steps;
-    let task = cfg.task;
-    let length = cfg.limb.length;
-    let mut env = Env::new(cfg, seed)?;
-    let (mut raw, mut norm, mut sizes) = (vec![], vec![], vec![]);
-    let mut unstable = 0;
-    for k in 0..episodes {
-        let s = seed + k as u64;
-        env.reset(Some(s));
-        let mut ctl = controller(policy, s);
-        let st = run_episode(&mut env, ctl.as_mut(), steps)?;
-        raw.push(st.score);
-        norm.push(st.normalized_score(task, length));
-        sizes.push(st.mean_assembly_size as f64);
-        unstable += st.unstable as usize;
-    }
-    let (rm, rs) = mean_std(&raw);
-    let (nm, ns) = mean_std(&norm);
-    let (am, _) = mean_std(&sizes);
+    let mut a = actor.prepare(args)?;
+    let spec = EvalSpec {
+        episodes,
+        steps,
+        seed,
+    };
+    let r = evaluate(a.controller.as_mut(), &a.env, spec)?;
+    let s = r.summary();
     println!(
-        "{} on {} ({episodes} episodes x {steps} steps): score {rm:.2} ± {rs:.2}, normalised {nm:.3} ± {ns:.3}, mean assembly size {am:.2}, unstable episodes {unstable}",
-        policy.as_str(),
-        args.scenario
+        "{} on {} ({episodes} episodes x {steps} steps): score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}, unstable episodes {}",
+        a.label,
+        args.scenario,
+        s.score_mean,
+        s.score_std,
+        s.normalized_mean,
+        s.normalized_std,
+        s.mean_assembly_size,
+        r.unstable
     );
     if let Some(path) = out {
-        let json = serde_json::json!({
-            "scenario": args.scenario, "overrides": args.overrides, "policy": policy.as_str(),
+        let mut json = serde_json::json!({
+            "scenario": args.scenario, "overrides": args.overrides,
             "episodes": episodes, "steps": steps, "seed": seed,
-            "score_mean": rm, "score_std": rs, "normalized_mean": nm, "normalized_std": ns,
-            "mean_assembly_size": am, "unstable_episodes": unstable, "scores": raw,
+            "score_mean": s.score_mean, "score_std": s.score_std,
+            "normalized_mean": s.normalized_mean, "normalized_std": s.normalized_std,
+            "mean_assembly_size": s.mean_assembly_size, "unstable_episodes": r.unstable,
+            "scores": r.scores, "normalized_scores": r.normalized,
         });
+        let fields = json.as_object_mut().expect("an object");
+        match (&a.model, actor.model) {
+            (Some((method, training)), Some(model)) => {
+                fields.insert("model".into(), model.into());
+                fields.insert("method".into(), method.as_str().into());
+                fields.insert("training_overrides".into(), training.clone().into());
+                fields.insert("deterministic".into(), actor.deterministic.into());
+            }
+            _ => {
+                fields.insert("policy".into(), actor.policy.as_str().into());
+            }
+        }
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("writing {path}"))?;
     }

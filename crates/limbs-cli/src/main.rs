@@ -33,7 +33,8 @@ pub enum PolicyName {
 }
 
 impl PolicyName {
-    fn as_str(self) -> &'static str {
+    /// The name on the command line.
+    pub fn as_str(self) -> &'static str {
         match self {
             PolicyName::Random => "random",
             PolicyName::Scripted => "scripted",
@@ -113,7 +114,7 @@ enum Command {
         /// Steps per episode (the paper's test length is 1200).
         #[arg(long, default_value_t = 1200)]
         steps: usize,
-        /// Seed of the first episode; episode k uses seed + k.
+        /// Seed of the batch of episodes (episode k: its own arena stream, as in the suite).
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Also write the result as JSON here.
@@ -165,71 +166,49 @@ fn run(cli: Cli) -> Result<()> {
         Command::Scenarios { show } => episodes::scenarios(show.as_deref()),
         Command::Record {
             scenario,
-            model: Some(model),
-            seed,
-            steps,
-            out,
-            html,
-            ..
-        } => training::record_model(&model, &scenario, seed, steps, false, &out, html.as_deref()),
-        Command::Record {
-            scenario,
-            model: None,
+            model,
             policy,
             seed,
             steps,
             out,
             html,
-        } => episodes::record(&scenario, policy, seed, steps, &out, html.as_deref()),
+        } => {
+            let actor = episodes::Actor {
+                model: model.as_deref(),
+                policy,
+                deterministic: false,
+            };
+            episodes::record(&actor, &scenario, seed, steps, &out, html.as_deref())
+        }
         Command::Train(args) => training::train(&args),
         Command::Eval {
+            record: Some(_),
+            model: None,
+            ..
+        } => {
+            anyhow::bail!("--record needs --model (use `limbs record --policy ...` for hand-written policies)")
+        }
+        Command::Eval {
             scenario,
-            model: Some(model),
+            model,
+            policy,
             deterministic,
             episodes,
             steps,
             seed,
             out,
             record,
-            ..
         } => {
-            training::eval_model(
-                &model,
-                &scenario,
+            let actor = episodes::Actor {
+                model: model.as_deref(),
+                policy,
                 deterministic,
-                episodes,
-                steps,
-                seed,
-                out.as_deref(),
-            )?;
+            };
+            episodes::eval(&actor, &scenario, episodes, steps, seed, out.as_deref())?;
             match record {
-                Some(path) => training::record_model(
-                    &model,
-                    &scenario,
-                    seed,
-                    steps,
-                    deterministic,
-                    &path,
-                    None,
-                ),
+                Some(path) => episodes::record(&actor, &scenario, seed, steps, &path, None),
                 None => Ok(()),
             }
-        }
-        Command::Eval {
-            scenario,
-            model: None,
-            policy,
-            episodes,
-            steps,
-            seed,
-            out,
-            record: None,
-            ..
-        } => episodes::eval(&scenario, policy, episodes, steps, seed, out.as_deref()),
-        Command::Eval {
-            record: Some(_), ..
-        } => {
-            anyhow::bail!("--record needs --model (use `limbs record --policy ...` for hand-written policies)")
         }
         Command::Replay { episode, out } => viewing::replay(&episode, &out),
         Command::Plot { models, out } => training::plot(&models, &out),

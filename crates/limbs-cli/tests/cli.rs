@@ -159,9 +159,12 @@ fn eval_tests_a_fixed_body_model_on_the_body_it_was_trained_on() {
             String::from_utf8(out.stderr).unwrap(),
         )
     };
-    // The run was trained with `episode.morphology=chain`: the six limbs stay one assembly.
+    // The run's method has a fixed chain: the six limbs stay one assembly.
     let (text, err) = eval(&[]);
-    assert!(err.contains("episode.morphology=chain"), "{err}");
+    assert!(
+        err.contains("monolithic-fixed body (a fixed chain)"),
+        "{err}"
+    );
     assert_eq!(summary_number(&text, "mean assembly size "), 6.0, "{text}");
     // A --set of the same key comes after the training overrides and wins.
     let (text, _) = eval(&["--set", "episode.morphology=dynamic"]);
@@ -419,6 +422,8 @@ fn suite_writes_both_tables_deterministically() {
     assert_eq!(body(&a.0), body(&b.0));
     assert_eq!(body(&a.1), body(&b.1));
     assert!(a.0.contains("| Standing Up (training: `standup`) |"));
+    // Beside our cells, each row carries the paper's raw scores (Table 1, stand-up).
+    assert!(a.0.contains("| 17518 · 4104 · 5351 |"), "{}", a.0);
     assert!(a
         .1
         .contains("Strong Winds (zero-shot: `standup-strong-winds`)"));

@@ -11,15 +11,25 @@
 //!   are passed level by level, batched across every tree of every environment.
 //! * [`dist`] — the action distribution (Gaussian torques, Bernoulli link/unlink).
 //! * [`checkpoint`] — named tensors for safetensors files.
+//! * [`Method`] — what the paper compares: a network kind on a body (self-assembling or a
+//!   fixed chain); [`Method::ALL`] is the one list of methods.
+//! * [`Agent`] — acting: a policy, its observation normaliser ([`normalize`]) and the
+//!   action distribution behind one call; a `limbs_sim::Controller`.
 //!
 //! Tensors come from `burn` 0.22 on its pure-Rust CPU backend `flex`.
 
+pub mod agent;
 pub mod checkpoint;
 pub mod dist;
+pub mod method;
 pub mod model;
+pub mod normalize;
 pub mod plan;
 
+pub use agent::{ActionMode, Agent};
+pub use method::{Body, Method};
 pub use model::{Policy, PolicyConfig, PolicyKind, OUT_DIM};
+pub use normalize::{RunningMeanStd, OBS_CLIP};
 pub use plan::{DevicePlan, LevelPlan};
 
 use thiserror::Error;

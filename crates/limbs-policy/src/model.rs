@@ -60,12 +60,16 @@ impl PolicyKind {
     }
 }
 
-/// Architecture and initialisation of a policy.
+/// Architecture and initialisation of a policy; the network kind comes with the method
+/// (`limbs_policy::Method`), not from here.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyConfig {
-    /// The variant. Default `dgn`.
-    pub kind: PolicyKind,
+    /// Read only: the network kind that configs written before `method` existed kept here
+    /// (`[policy] kind = "monolithic"`). A training config turns it into its method and
+    /// clears it; it is never written.
+    #[serde(rename = "kind", skip_serializing)]
+    pub legacy_kind: Option<PolicyKind>,
     /// Width of the hidden layers. Default 64.
     pub hidden: usize,
     /// Fully connected layers (the paper: 4). Default 4.
@@ -83,7 +87,7 @@ pub struct PolicyConfig {
 impl Default for PolicyConfig {
     fn default() -> Self {
         Self {
-            kind: PolicyKind::Dgn,
+            legacy_kind: None,
             hidden: 64,
             layers: 4,
             message_dim: 32,
@@ -246,9 +250,10 @@ impl Init {
 }
 
 impl Policy {
-    /// A freshly initialised policy for limbs with `obs_dim` observations; `num_limbs` is
-    /// the fixed limb count of a monolithic policy (ignored by the DGN variants).
+    /// A freshly initialised network of `kind` for limbs with `obs_dim` observations;
+    /// `num_limbs` is the fixed limb count of a monolithic policy (ignored by the DGN variants).
     pub fn new(
+        kind: PolicyKind,
         cfg: &PolicyConfig,
         obs_dim: usize,
         num_limbs: usize,
@@ -282,7 +287,7 @@ impl Policy {
             }
             b
         };
-        let (main, up) = match cfg.kind {
+        let (main, up) = match kind {
             PolicyKind::Monolithic => {
                 if num_limbs == 0 {
                     return Err(PolicyError::InvalidConfig {
@@ -338,7 +343,7 @@ impl Policy {
             main,
             up,
             log_std,
-            kind: cfg.kind,
+            kind,
             message_dim: m,
             num_limbs,
             obs_dim,

@@ -11,12 +11,11 @@ const OBS: usize = 8;
 
 fn policy(kind: PolicyKind, device: &Device) -> Policy {
     let cfg = PolicyConfig {
-        kind,
         hidden: 16,
         message_dim: 4,
         ..PolicyConfig::default()
     };
-    Policy::new(&cfg, OBS, 5, 7, device).unwrap()
+    Policy::new(kind, &cfg, OBS, 5, 7, device).unwrap()
 }
 
 fn random_obs(rows: usize, seed: u64) -> Vec<f32> {
@@ -216,12 +215,11 @@ fn save_then_load_gives_identical_outputs() {
         let p = policy(kind, &device);
         let tensors = export_policy(&p);
         let cfg = PolicyConfig {
-            kind,
             hidden: 16,
             message_dim: 4,
             ..PolicyConfig::default()
         };
-        let mut q = Policy::new(&cfg, OBS, 5, 999, &device).unwrap();
+        let mut q = Policy::new(kind, &cfg, OBS, 5, 999, &device).unwrap();
         let obs = random_obs(5, 5);
         let parents = if kind == PolicyKind::Monolithic {
             [-1; 5]

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, SimResult};
 use crate::terrain::TerrainConfig;
+use crate::validate::{check, non_negative, positive};
 
 /// Global physics settings of the arena.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -281,22 +282,6 @@ impl Default for EnvConfig {
             episode: EpisodeConfig::default(),
         }
     }
-}
-
-fn check(ok: bool, field: &str, value: impl std::fmt::Display, expected: &str) -> SimResult<()> {
-    if ok {
-        Ok(())
-    } else {
-        Err(SimError::invalid(field, value, expected))
-    }
-}
-
-fn positive(field: &str, v: f32) -> SimResult<()> {
-    check(v.is_finite() && v > 0.0, field, v, "a finite number > 0")
-}
-
-fn non_negative(field: &str, v: f32) -> SimResult<()> {
-    check(v.is_finite() && v >= 0.0, field, v, "a finite number >= 0")
 }
 
 impl EnvConfig {

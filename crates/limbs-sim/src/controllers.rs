@@ -7,10 +7,46 @@ use rand_chacha::ChaCha8Rng;
 use crate::env::{Env, LimbAction};
 use crate::limb::LimbState;
 
-/// A policy that picks every limb's action from the environment's state.
+/// A policy that picks every limb's action from the environment's state: a hand-written
+/// controller here, or a trained agent (`limbs_policy::Agent`). [`crate::evaluation`] and
+/// [`crate::record`] run any of them the same way.
 pub trait Controller {
+    /// Restarts the controller's own random stream for an evaluation or a recording whose
+    /// first arena is seeded `seed`. Default: nothing (a deterministic controller).
+    fn reset(&mut self, _seed: u64) {}
+
+    /// The only limb count this controller can act for, if it has one (a monolithic
+    /// policy). Default `None`: any.
+    fn required_limbs(&self) -> Option<usize> {
+        None
+    }
+
     /// Fills `actions` (one per limb) for the current state of `env`.
     fn act(&mut self, env: &Env, actions: &mut [LimbAction]);
+
+    /// Fills `actions` (`envs.len() × num_limbs`, environment-major) for a batch of arenas
+    /// of one config. Default: [`Controller::act`] per arena; a neural policy overrides it
+    /// to evaluate the whole batch in one pass.
+    fn act_batch(&mut self, envs: &[Env], actions: &mut [LimbAction]) {
+        let Some(n) = envs.first().map(Env::num_limbs) else {
+            return;
+        };
+        for (env, chunk) in envs.iter().zip(actions.chunks_mut(n)) {
+            self.act(env, chunk);
+        }
+    }
+}
+
+/// Checks that `controller` can act for `num_limbs` limbs; the error names the field.
+pub fn check_limb_count(controller: &dyn Controller, num_limbs: usize) -> crate::SimResult<()> {
+    match controller.required_limbs() {
+        Some(k) if k != num_limbs => Err(crate::SimError::invalid(
+            "episode.num_limbs",
+            num_limbs,
+            &format!("{k} (a monolithic policy only controls the limb count it was trained on)"),
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// Uniform random torques in [−1, 1]³ and Bernoulli link / unlink decisions.
@@ -22,6 +58,9 @@ pub struct RandomController {
     /// Probability per limb and step of an `unlink` request.
     pub p_unlink: f32,
 }
+
+/// Salt mixing an evaluation's or recording's seed into the random controller's stream.
+const RANDOM_STREAM_SALT: u64 = 0xA5A5_A5A5;
 
 impl RandomController {
     /// A random controller with its own seed; `p_link` 0.1 and `p_unlink` 0.02 per step.
@@ -35,6 +74,10 @@ impl RandomController {
 }
 
 impl Controller for RandomController {
+    fn reset(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed ^ RANDOM_STREAM_SALT);
+    }
+
     fn act(&mut self, _env: &Env, actions: &mut [LimbAction]) {
         for a in actions.iter_mut() {
             *a = LimbAction {

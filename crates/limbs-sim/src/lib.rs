@@ -10,7 +10,8 @@
 //!   named, data-driven scenarios of the paper's tables.
 //! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom.
 //! * [`record`] — the JSON episode format read by the viewers and by analysis.
-//! * [`controllers`] — a random policy and a scripted PD controller (the task's ceiling).
+//! * [`controllers`] — the [`Controller`] trait, a random policy and a scripted PD
+//!   controller (the task's ceiling); [`evaluation`] — N seeded episodes of any controller.
 //!
 //! ```
 //! use limbs_sim::{scenario, Env, LimbAction, OBS_DIM};
@@ -29,6 +30,7 @@ pub mod contacts;
 pub mod controllers;
 pub mod env;
 pub mod error;
+pub mod evaluation;
 pub mod graph;
 pub mod limb;
 pub mod obs;
@@ -36,6 +38,7 @@ pub mod physics;
 pub mod record;
 pub mod scenario;
 pub mod terrain;
+mod validate;
 pub mod vec_env;
 pub mod wind;
 
@@ -43,8 +46,10 @@ pub use config::{
     Actuation, EnvConfig, EpisodeConfig, LimbConfig, Morphology, Task, WaterConfig, WindConfig,
     WorldConfig,
 };
+pub use controllers::Controller;
 pub use env::{Env, EpisodeStats, LimbAction, RngState, StepOutcome};
 pub use error::{SimError, SimResult};
+pub use evaluation::{evaluate, EvalResult, EvalSpec, EvalSummary};
 pub use graph::AssemblyGraph;
 pub use limb::LimbState;
 pub use obs::{Touch, OBS_DIM};

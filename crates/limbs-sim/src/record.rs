@@ -9,6 +9,7 @@ use std::io::{Read, Write};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{EnvConfig, Task};
+use crate::controllers::{check_limb_count, Controller};
 use crate::env::{Env, EpisodeStats, LimbAction};
 use crate::error::{SimError, SimResult};
 use crate::obs::Touch;
@@ -178,6 +179,35 @@ impl Recorder {
         };
         self.rec
     }
+}
+
+/// Records one episode of `env_cfg` (arena seed `seed`) acted by `controller` for at most
+/// `steps` steps (the episode's time limit is raised to `steps` where it is lower); `policy`
+/// labels the recording. The controller's stream starts from [`Controller::reset`]`(seed)`,
+/// as in an evaluation.
+pub fn record_episode(
+    controller: &mut dyn Controller,
+    mut env_cfg: EnvConfig,
+    seed: u64,
+    steps: usize,
+    scenario: &str,
+    policy: &str,
+) -> SimResult<Recording> {
+    check_limb_count(controller, env_cfg.episode.num_limbs)?;
+    env_cfg.episode.max_steps = env_cfg.episode.max_steps.max(steps);
+    let mut env = Env::new(env_cfg, seed)?;
+    controller.reset(seed);
+    let mut rec = Recorder::new(&env, scenario, policy, seed);
+    let mut actions = vec![LimbAction::default(); env.num_limbs()];
+    for _ in 0..steps {
+        controller.act(&env, &mut actions);
+        let o = env.step(&actions)?;
+        rec.push(&env, &actions);
+        if o.terminated || o.truncated {
+            break;
+        }
+    }
+    Ok(rec.finish(&env))
 }
 
 fn io_err(path: &str, e: impl std::fmt::Display) -> SimError {

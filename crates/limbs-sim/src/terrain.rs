@@ -12,7 +12,8 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{SimError, SimResult};
+use crate::error::SimResult;
+use crate::validate::{check, finite};
 
 /// Largest side (m) of a merged ground box; see [`Terrain::boxes`].
 pub const MAX_BOX_SIDE: f32 = 4.0;
@@ -213,89 +214,62 @@ impl Default for ValleyParams {
 }
 
 fn check_height(field: &str, v: f32) -> SimResult<()> {
-    if v.is_finite() && (0.0..=20.0).contains(&v) {
-        Ok(())
-    } else {
-        Err(SimError::invalid(field, v, "a height in [0, 20] m"))
-    }
+    check(
+        v.is_finite() && (0.0..=20.0).contains(&v),
+        field,
+        v,
+        "a height in [0, 20] m",
+    )
 }
 
 fn check_rows(field: &str, v: usize) -> SimResult<()> {
-    if (1..=1000).contains(&v) {
-        Ok(())
-    } else {
-        Err(SimError::invalid(field, v, "an integer in 1..=1000"))
-    }
+    check((1..=1000).contains(&v), field, v, "an integer in 1..=1000")
 }
 
 impl TerrainConfig {
     /// Checks every field; the error names the field and its valid range.
     pub fn validate(&self) -> SimResult<()> {
-        if !(self.tile_size.is_finite() && self.tile_size >= 0.05 && self.tile_size <= 100.0) {
-            return Err(SimError::invalid(
-                "terrain.tile_size",
-                self.tile_size,
-                "a size in [0.05, 100] m",
-            ));
-        }
-        if !(1..=2000).contains(&self.tiles_x) {
-            return Err(SimError::invalid(
-                "terrain.tiles_x",
-                self.tiles_x,
-                "1..=2000",
-            ));
-        }
-        if !(1..=2000).contains(&self.tiles_y) {
-            return Err(SimError::invalid(
-                "terrain.tiles_y",
-                self.tiles_y,
-                "1..=2000",
-            ));
-        }
-        if !self.x_min.is_finite() {
-            return Err(SimError::invalid(
-                "terrain.x_min",
-                self.x_min,
-                "a finite number",
-            ));
-        }
-        if !self.spawn_x.is_finite() {
-            return Err(SimError::invalid(
-                "terrain.spawn_x",
-                self.spawn_x,
-                "a finite number",
-            ));
-        }
-        if !(self.pit_depth.is_finite() && self.pit_depth >= 0.5 && self.pit_depth <= 100.0) {
-            return Err(SimError::invalid(
-                "terrain.pit_depth",
-                self.pit_depth,
-                "a depth in [0.5, 100] m",
-            ));
-        }
+        check(
+            self.tile_size.is_finite() && self.tile_size >= 0.05 && self.tile_size <= 100.0,
+            "terrain.tile_size",
+            self.tile_size,
+            "a size in [0.05, 100] m",
+        )?;
+        check(
+            (1..=2000).contains(&self.tiles_x),
+            "terrain.tiles_x",
+            self.tiles_x,
+            "1..=2000",
+        )?;
+        check(
+            (1..=2000).contains(&self.tiles_y),
+            "terrain.tiles_y",
+            self.tiles_y,
+            "1..=2000",
+        )?;
+        finite("terrain.x_min", self.x_min)?;
+        finite("terrain.spawn_x", self.spawn_x)?;
+        check(
+            self.pit_depth.is_finite() && self.pit_depth >= 0.5 && self.pit_depth <= 100.0,
+            "terrain.pit_depth",
+            self.pit_depth,
+            "a depth in [0.5, 100] m",
+        )?;
         let f = self.pit_friction_factor;
-        if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
-            return Err(SimError::invalid(
-                "terrain.pit_friction_factor",
-                f,
-                "a fraction of world.friction in [0, 1]",
-            ));
-        }
-        if !(self.edge_wall_height.is_finite() && (0.0..=100.0).contains(&self.edge_wall_height)) {
-            return Err(SimError::invalid(
-                "terrain.edge_wall_height",
-                self.edge_wall_height,
-                "a height in [0, 100] m (0: no walls)",
-            ));
-        }
+        check(
+            f.is_finite() && (0.0..=1.0).contains(&f),
+            "terrain.pit_friction_factor",
+            f,
+            "a fraction of world.friction in [0, 1]",
+        )?;
+        check(
+            self.edge_wall_height.is_finite() && (0.0..=100.0).contains(&self.edge_wall_height),
+            "terrain.edge_wall_height",
+            self.edge_wall_height,
+            "a height in [0, 100] m (0: no walls)",
+        )?;
         if let Some(f) = self.feature_start {
-            if !f.is_finite() {
-                return Err(SimError::invalid(
-                    "terrain.feature_start",
-                    f,
-                    "a finite number",
-                ));
-            }
+            finite("terrain.feature_start", f)?;
         }
         let g = "terrain.generator";
         match &self.generator {
@@ -305,20 +279,18 @@ impl TerrainConfig {
                 check_height(&format!("{g}.low_max"), p.low_max)?;
                 check_height(&format!("{g}.high_min"), p.high_min)?;
                 check_height(&format!("{g}.high_max"), p.high_max)?;
-                if p.high_max < p.high_min {
-                    return Err(SimError::invalid(
-                        &format!("{g}.high_max"),
-                        p.high_max,
-                        "a height >= high_min",
-                    ));
-                }
-                if !(p.p_high.is_finite() && (0.0..=1.0).contains(&p.p_high)) {
-                    return Err(SimError::invalid(
-                        &format!("{g}.p_high"),
-                        p.p_high,
-                        "a probability in [0, 1]",
-                    ));
-                }
+                check(
+                    p.high_max >= p.high_min,
+                    &format!("{g}.high_max"),
+                    p.high_max,
+                    "a height >= high_min",
+                )?;
+                check(
+                    p.p_high.is_finite() && (0.0..=1.0).contains(&p.p_high),
+                    &format!("{g}.p_high"),
+                    p.p_high,
+                    "a probability in [0, 1]",
+                )?;
             }
             Generator::Stairs(p) => {
                 check_height(&format!("{g}.step_height"), p.step_height)?;
@@ -327,13 +299,12 @@ impl TerrainConfig {
             Generator::Hurdles(p) => {
                 check_height(&format!("{g}.height"), p.height)?;
                 check_rows(&format!("{g}.period_rows"), p.period_rows)?;
-                if p.hurdle_rows > p.period_rows {
-                    return Err(SimError::invalid(
-                        &format!("{g}.hurdle_rows"),
-                        p.hurdle_rows,
-                        "an integer in 0..=period_rows",
-                    ));
-                }
+                check(
+                    p.hurdle_rows <= p.period_rows,
+                    &format!("{g}.hurdle_rows"),
+                    p.hurdle_rows,
+                    "an integer in 0..=period_rows",
+                )?;
             }
             Generator::Gaps(p) => {
                 check_rows(&format!("{g}.platform_rows"), p.platform_rows)?;
@@ -341,13 +312,12 @@ impl TerrainConfig {
             }
             Generator::Valley(p) => {
                 check_rows(&format!("{g}.corridor_tiles"), p.corridor_tiles)?;
-                if p.corridor_tiles > self.tiles_y {
-                    return Err(SimError::invalid(
-                        &format!("{g}.corridor_tiles"),
-                        p.corridor_tiles,
-                        "at most terrain.tiles_y",
-                    ));
-                }
+                check(
+                    p.corridor_tiles <= self.tiles_y,
+                    &format!("{g}.corridor_tiles"),
+                    p.corridor_tiles,
+                    "at most terrain.tiles_y",
+                )?;
                 check_height(&format!("{g}.wall_height"), p.wall_height)?;
                 check_height(&format!("{g}.bump_height"), p.bump_height)?;
             }

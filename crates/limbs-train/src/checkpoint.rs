@@ -10,12 +10,12 @@ use std::path::Path;
 use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use limbs_policy::checkpoint::{export_policy, import_policy, NamedTensor};
-use limbs_policy::Policy;
+use limbs_policy::{ActionMode, Agent, Policy, RunningMeanStd};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
-use crate::normalize::{RewardScaler, RunningMeanStd};
+use crate::reward_scale::RewardScaler;
 use crate::rollout::CollectorState;
 use crate::{io_err, TrainError};
 use limbs_sim::{LimbAction, RngState};
@@ -180,6 +180,28 @@ pub struct Loaded {
     pub resume: Option<ResumeState>,
 }
 
+impl Loaded {
+    /// The scenario `name` (shipped name or TOML path) as this model is tested on: the
+    /// run's own scenario overrides (`env.overrides`), its method's body (the fixed chain of
+    /// `monolithic-fixed` and `dgn-static`), then `extra` (`KEY=VALUE`), which can change
+    /// either. Used by `limbs eval`, `limbs record` and the suite alike.
+    pub fn test_scenario(
+        &self,
+        name: &str,
+        extra: &[String],
+    ) -> Result<limbs_sim::EnvConfig, TrainError> {
+        let cfg = &self.meta.config;
+        let mut env = limbs_sim::scenario::load(name)?.with_overrides(&cfg.env.overrides)?;
+        cfg.method.apply_body(&mut env);
+        Ok(env.with_overrides(extra)?)
+    }
+
+    /// The model as an acting agent (its sampling stream set by `Controller::reset`).
+    pub fn into_agent(self, mode: ActionMode) -> Agent {
+        Agent::new(self.policy, self.obs_rms, mode)
+    }
+}
+
 /// Reads a checkpoint written by [`save`]; `num_limbs` is needed for monolithic policies.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     let err = |m: String| TrainError::Checkpoint {
@@ -223,11 +245,9 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
         var: f64s("obs_rms.var")?,
         count: meta.obs_count,
     };
-    let num_limbs = limbs_sim::scenario::load(&meta.config.env.scenario)?
-        .with_overrides(&meta.config.env.overrides)?
-        .episode
-        .num_limbs;
+    let num_limbs = meta.config.env_config()?.episode.num_limbs;
     let mut policy = Policy::new(
+        meta.config.method.kind(),
         &meta.config.policy,
         limbs_sim::OBS_DIM,
         num_limbs,
@@ -284,6 +304,22 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
         meta,
         resume,
     })
+}
+
+/// Loads a model for evaluation: a run folder (its `final.safetensors`, else its latest
+/// `checkpoint.safetensors`) or a checkpoint file.
+pub fn load_model(path: &Path) -> Result<Loaded, TrainError> {
+    let file = if path.is_dir() {
+        let f = path.join("final.safetensors");
+        if f.exists() {
+            f
+        } else {
+            path.join("checkpoint.safetensors")
+        }
+    } else {
+        path.to_path_buf()
+    };
+    load(&file, &limbs_policy::cpu())
 }
 
 /// Restores optimiser state saved by [`save`].

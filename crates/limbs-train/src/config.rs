@@ -6,7 +6,8 @@
 //! value coefficient 0.5, clipped value loss, gradient clipping 0.5, RMSProp α 0.99 and
 //! ε 1e-5, linear learning-rate decay, observation normalisation and return-based reward scaling.
 
-use limbs_policy::PolicyConfig;
+use limbs_policy::{Method, PolicyConfig};
+use limbs_sim::EnvConfig;
 use serde::{Deserialize, Serialize};
 
 use crate::TrainError;
@@ -93,7 +94,8 @@ impl Default for PpoConfig {
 pub struct EnvSection {
     /// Shipped scenario name or TOML path. Default `standup`.
     pub scenario: String,
-    /// `KEY=VALUE` overrides of the scenario (e.g. `episode.morphology=chain`).
+    /// `KEY=VALUE` overrides of the scenario (e.g. `world.friction=0.8`); the body
+    /// (`episode.morphology`) comes with the method and cannot be set here.
     pub overrides: Vec<String>,
     /// Arenas stepped together. Default 16.
     pub num_envs: usize,
@@ -140,7 +142,7 @@ impl Default for EvalSection {
 
 /// A whole training run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(try_from = "TrainConfigFile")]
 pub struct TrainConfig {
     /// Run name: the run folder is `runs/<name>`. Default `standup-dgn`.
     pub name: String,
@@ -150,14 +152,104 @@ pub struct TrainConfig {
     pub total_steps: usize,
     /// Write a checkpoint every this many updates (and at the end). Default 10.
     pub checkpoint_every: usize,
+    /// The method: network kind and body (`dgn`, `monolithic-fixed`, ...). Default `dgn`.
+    pub method: Method,
     /// The arena.
     pub env: EnvSection,
-    /// The policy.
+    /// The policy's architecture.
     pub policy: PolicyConfig,
     /// PPO.
     pub ppo: PpoConfig,
     /// Evaluation.
     pub eval: EvalSection,
+}
+
+/// A training config as written in a file: [`TrainConfig`] with the method optional, so
+/// that configs written before methods existed (`[policy] kind = ...` and the body as an
+/// `episode.morphology=chain` override) still read, their method inferred from those.
+#[derive(Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct TrainConfigFile {
+    name: String,
+    seed: u64,
+    total_steps: usize,
+    checkpoint_every: usize,
+    method: Option<Method>,
+    env: EnvSection,
+    policy: PolicyConfig,
+    ppo: PpoConfig,
+    eval: EvalSection,
+}
+
+impl Default for TrainConfigFile {
+    fn default() -> Self {
+        let d = TrainConfig::default();
+        Self {
+            name: d.name,
+            seed: d.seed,
+            total_steps: d.total_steps,
+            checkpoint_every: d.checkpoint_every,
+            method: None,
+            env: d.env,
+            policy: d.policy,
+            ppo: d.ppo,
+            eval: d.eval,
+        }
+    }
+}
+
+/// The value of an `episode.morphology=VALUE` override, `None` for other keys.
+fn morphology_override(item: &str) -> Option<String> {
+    let (key, value) = item.split_once('=')?;
+    (key.trim() == "episode.morphology").then(|| value.trim().trim_matches('"').to_string())
+}
+
+impl TryFrom<TrainConfigFile> for TrainConfig {
+    type Error = TrainError;
+
+    fn try_from(f: TrainConfigFile) -> Result<Self, TrainError> {
+        let mut env = f.env;
+        let mut policy = f.policy;
+        let bodies: Vec<String> = env
+            .overrides
+            .iter()
+            .filter_map(|o| morphology_override(o))
+            .collect();
+        let method = match (f.method, policy.legacy_kind.take()) {
+            (Some(_), Some(kind)) => {
+                return Err(bad(
+                    "policy.kind",
+                    kind.name(),
+                    "absent: the network comes with `method` (e.g. method = \"monolithic-fixed\")",
+                ))
+            }
+            (Some(_), None) if !bodies.is_empty() => {
+                return Err(bad(
+                    "env.overrides",
+                    format!("{:?}", env.overrides),
+                    "no `episode.morphology`: the body comes with `method` (`dgn-static`, `monolithic-fixed`: a fixed chain)",
+                ))
+            }
+            (Some(m), None) => m,
+            // Written before methods: the network kind and the body override name the method.
+            (None, kind) => {
+                let chain = bodies.last().is_some_and(|v| v == "chain");
+                env.overrides.retain(|o| morphology_override(o).is_none());
+                Method::from_legacy(kind.unwrap_or(limbs_policy::PolicyKind::Dgn), chain)?
+            }
+        };
+        Ok(Self {
+            name: f.name,
+            seed: f.seed,
+            total_steps: f.total_steps,
+            checkpoint_every: f.checkpoint_every,
+            method,
+            env,
+            policy,
+            ppo: f.ppo,
+            eval: f.eval,
+        })
+    }
 }
 
 impl Default for TrainConfig {
@@ -167,6 +259,7 @@ impl Default for TrainConfig {
             seed: 0,
             total_steps: 200_000,
             checkpoint_every: 10,
+            method: Method::Dgn,
             env: EnvSection::default(),
             policy: PolicyConfig::default(),
             ppo: PpoConfig::default(),
@@ -183,65 +276,102 @@ fn bad(field: &str, value: impl std::fmt::Display, expected: &str) -> TrainError
     }
 }
 
+/// The validation style of every config (as in `limbs-sim`): `Ok` when `ok`, else the
+/// error naming `field`, its `value` and the `expected` range.
+fn check(
+    ok: bool,
+    field: &str,
+    value: impl std::fmt::Display,
+    expected: &str,
+) -> Result<(), TrainError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(bad(field, value, expected))
+    }
+}
+
 impl TrainConfig {
     /// Checks every field; the error names the field and its valid range.
     pub fn validate(&self) -> Result<(), TrainError> {
         let p = &self.ppo;
-        if !(p.lr.is_finite() && p.lr > 0.0 && p.lr < 1.0) {
-            return Err(bad("ppo.lr", p.lr, "a number in (0, 1)"));
-        }
+        check(
+            p.lr.is_finite() && p.lr > 0.0 && p.lr < 1.0,
+            "ppo.lr",
+            p.lr,
+            "a number in (0, 1)",
+        )?;
+        check(
+            p.rmsprop_alpha.is_finite() && (0.0..1.0).contains(&p.rmsprop_alpha),
+            "ppo.rmsprop_alpha",
+            p.rmsprop_alpha,
+            "a number in [0, 1)",
+        )?;
+        check(
+            p.rmsprop_eps.is_finite() && p.rmsprop_eps > 0.0 && p.rmsprop_eps <= 1.0,
+            "ppo.rmsprop_eps",
+            p.rmsprop_eps,
+            "a number in (0, 1]",
+        )?;
         for (f, v) in [("ppo.gamma", p.gamma), ("ppo.gae_lambda", p.gae_lambda)] {
-            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
-                return Err(bad(f, v, "a number in [0, 1]"));
-            }
+            check(
+                v.is_finite() && (0.0..=1.0).contains(&v),
+                f,
+                v,
+                "a number in [0, 1]",
+            )?;
         }
         for (f, v) in [
             ("ppo.ent_coef", p.ent_coef),
             ("ppo.vf_coef", p.vf_coef),
             ("ppo.clip", p.clip),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(bad(f, v, "a finite number >= 0"));
-            }
+            check(v.is_finite() && v >= 0.0, f, v, "a finite number >= 0")?;
         }
-        if p.epochs == 0 {
-            return Err(bad("ppo.epochs", p.epochs, "an integer >= 1"));
-        }
+        check(p.epochs >= 1, "ppo.epochs", p.epochs, "an integer >= 1")?;
         let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
-        if self.env.num_envs == 0 || steps_per_env == 0 {
-            return Err(bad(
-                "env.num_envs",
-                self.env.num_envs,
-                "an integer in 1..=ppo.steps_per_update",
-            ));
-        }
-        if p.minibatches == 0 || p.minibatches > steps_per_env * self.env.num_envs {
-            return Err(bad(
-                "ppo.minibatches",
-                p.minibatches,
-                "an integer in 1..=ppo.steps_per_update",
-            ));
-        }
-        if !(p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0) {
-            return Err(bad("ppo.max_grad_norm", p.max_grad_norm, "a number > 0"));
-        }
-        if self.env.threads == 0 {
-            return Err(bad("env.threads", 0, "an integer >= 1"));
-        }
-        if self.total_steps < p.steps_per_update {
-            return Err(bad(
-                "total_steps",
-                self.total_steps,
-                "at least ppo.steps_per_update",
-            ));
-        }
-        if self.eval.episodes == 0 || self.eval.steps == 0 {
-            return Err(bad(
-                "eval.episodes",
-                self.eval.episodes,
-                "episodes and steps >= 1",
-            ));
-        }
+        check(
+            self.env.num_envs >= 1 && steps_per_env >= 1,
+            "env.num_envs",
+            self.env.num_envs,
+            "an integer in 1..=ppo.steps_per_update",
+        )?;
+        check(
+            (1..=steps_per_env * self.env.num_envs).contains(&p.minibatches),
+            "ppo.minibatches",
+            p.minibatches,
+            "an integer in 1..=ppo.steps_per_update",
+        )?;
+        check(
+            p.max_grad_norm.is_finite() && p.max_grad_norm > 0.0,
+            "ppo.max_grad_norm",
+            p.max_grad_norm,
+            "a number > 0",
+        )?;
+        check(
+            self.env.threads >= 1,
+            "env.threads",
+            self.env.threads,
+            "an integer >= 1",
+        )?;
+        check(
+            self.total_steps >= p.steps_per_update,
+            "total_steps",
+            self.total_steps,
+            "at least ppo.steps_per_update",
+        )?;
+        check(
+            self.eval.episodes >= 1,
+            "eval.episodes",
+            self.eval.episodes,
+            "an integer >= 1",
+        )?;
+        check(
+            self.eval.steps >= 1,
+            "eval.steps",
+            self.eval.steps,
+            "an integer >= 1",
+        )?;
         self.policy.validate().map_err(TrainError::from)?;
         Ok(())
     }
@@ -280,6 +410,14 @@ impl TrainConfig {
                 })?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// The arena this run trains in: the scenario, its overrides, then the method's body.
+    pub fn env_config(&self) -> Result<EnvConfig, TrainError> {
+        let mut env =
+            limbs_sim::scenario::load(&self.env.scenario)?.with_overrides(&self.env.overrides)?;
+        self.method.apply_body(&mut env);
+        Ok(env)
     }
 
     /// The resolved config as TOML.

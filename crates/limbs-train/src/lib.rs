@@ -1,24 +1,23 @@
 //! # limbs-train
 //!
 //! PPO for self-assembling limbs, readable top to bottom in [`trainer`]: collect a rollout
-//! from a batch of arenas ([`rollout`]), form advantages ([`gae`]), optimise the clipped
-//! objective ([`ppo`]), log ([`metrics`]), evaluate ([`evaluate`]), checkpoint
-//! ([`checkpoint`]) and plot ([`plot`]). Configuration lives in [`config`].
+//! from a batch of arenas with the acting agent ([`rollout`]), form advantages ([`gae`]),
+//! optimise the clipped objective ([`ppo`]; the loss alone in [`loss`]), scale rewards
+//! ([`reward_scale`]), log ([`metrics`]), evaluate (`limbs_sim::evaluate`) and checkpoint
+//! ([`checkpoint`]). Configuration lives in [`config`]. Plots and tables are
+//! `limbs-report`'s.
 
-pub mod appendix;
 pub mod checkpoint;
-pub mod compare;
 pub mod config;
-pub mod evaluate;
-pub mod figures;
 pub mod gae;
+pub mod loss;
 pub mod metrics;
-pub mod normalize;
-pub mod plot;
 pub mod ppo;
+pub mod reward_scale;
 pub mod rollout;
 pub mod trainer;
 
+pub use checkpoint::{load_model, Loaded};
 pub use config::{AdvantageMode, PpoConfig, TrainConfig};
 
 use thiserror::Error;

@@ -7,8 +7,6 @@
 use burn::grad_clipping::GradientClippingConfig;
 use burn::optim::{GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::prelude::*;
-use limbs_policy::dist::{entropy, log_prob};
-use limbs_policy::model::VALUE;
 use limbs_policy::{LevelPlan, Policy};
 use limbs_sim::OBS_DIM;
 use rand::seq::SliceRandom;
@@ -16,6 +14,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::config::{AdvantageMode, PpoConfig};
 use crate::gae::gae;
+use crate::loss::{ppo_loss, Minibatch};
 use crate::rollout::Rollout;
 
 /// The optimiser of the paper: RMSProp with PyTorch's defaults (momentum 0, not burn's 0.9).
@@ -64,7 +63,6 @@ pub fn update(
     device: &Device,
 ) -> (Policy, UpdateStats) {
     let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
-    let rows = e * n;
     // Advantages and returns per limb row.
     let per_limb = gae(
         &ro.reward,
@@ -161,54 +159,28 @@ pub fn update(
                 a.extend_from_slice(&adv[r0..r0 + n]);
                 ret.extend_from_slice(&returns[r0..r0 + n]);
             }
-            let _ = rows;
             let plan = LevelPlan::from_parents(&parents).to_device(device);
             let out = policy.forward(tensor2(obs, mb_rows, OBS_DIM, device), &plan);
-            let lp = log_prob(
-                out.clone(),
-                policy.log_std.val(),
-                tensor2(torque, mb_rows, 3, device),
-                tensor2(link, mb_rows, 1, device),
-                tensor2(unlink, mb_rows, 1, device),
-            );
-            let old_lp = tensor2(old_lp, mb_rows, 1, device);
-            let adv_t = tensor2(a, mb_rows, 1, device);
-            let (log_ratio, adv_t) = match cfg.advantages {
-                AdvantageMode::PerLimb => (lp - old_lp, adv_t),
-                AdvantageMode::Joint => {
-                    let d = (lp - old_lp).reshape([g, n]).sum_dim(1);
-                    (d, adv_t.reshape([g, n]).narrow(1, 0, 1))
-                }
+            let mb = Minibatch {
+                steps: g,
+                limbs: n,
+                torque: tensor2(torque, mb_rows, 3, device),
+                link: tensor2(link, mb_rows, 1, device),
+                unlink: tensor2(unlink, mb_rows, 1, device),
+                old_log_prob: tensor2(old_lp, mb_rows, 1, device),
+                old_value: tensor2(old_v, mb_rows, 1, device),
+                advantages: tensor2(a, mb_rows, 1, device),
+                returns: tensor2(ret, mb_rows, 1, device),
             };
-            let ratio = log_ratio.clone().exp();
-            let surr1 = ratio.clone() * adv_t.clone();
-            let surr2 = ratio.clone().clamp(1.0 - cfg.clip, 1.0 + cfg.clip) * adv_t;
-            let policy_loss = surr1.min_pair(surr2).mean().neg();
-            let v = out.clone().narrow(1, VALUE, 1);
-            let ret_t = tensor2(ret, mb_rows, 1, device);
-            let v_err = (v.clone() - ret_t.clone()).powi_scalar(2);
-            let value_loss = if cfg.clip_value {
-                let old_v = tensor2(old_v, mb_rows, 1, device);
-                let v_clip = old_v.clone() + (v - old_v).clamp(-cfg.clip, cfg.clip);
-                v_err.max_pair((v_clip - ret_t).powi_scalar(2)).mean() * 0.5
-            } else {
-                v_err.mean() * 0.5
-            };
-            let ent = entropy(out, policy.log_std.val()).mean();
-            let loss =
-                policy_loss.clone() + value_loss.clone() * cfg.vf_coef - ent.clone() * cfg.ent_coef;
-            // Diagnostics (no gradient).
-            let ratio_d = ratio.detach();
-            let approx_kl = ((ratio_d.clone() - 1.0) - log_ratio.detach()).mean();
-            let clipfrac = (ratio_d - 1.0).abs().greater_elem(cfg.clip).float().mean();
-            let grads = loss.backward();
+            let terms = ppo_loss(out, policy.log_std.val(), &mb, cfg);
+            let grads = terms.total.backward();
             let grads = GradientsParams::from_grads(grads, &policy);
             policy = optim.step(lr, policy, grads);
-            stats.policy_loss += scalar(policy_loss.detach());
-            stats.value_loss += scalar(value_loss.detach());
-            stats.entropy += scalar(ent.detach());
-            stats.approx_kl += scalar(approx_kl);
-            stats.clipfrac += scalar(clipfrac);
+            stats.policy_loss += scalar(terms.policy.detach());
+            stats.value_loss += scalar(terms.value.detach());
+            stats.entropy += scalar(terms.entropy.detach());
+            stats.approx_kl += scalar(terms.approx_kl);
+            stats.clipfrac += scalar(terms.clipfrac);
             count += 1.0;
         }
     }

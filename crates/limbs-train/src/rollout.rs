@@ -5,16 +5,10 @@
 //! acted on), the sampled actions with their log-probabilities and values, and the scaled
 //! rewards, with `γ·V(final observation)` folded into the reward of a time-limit truncation.
 
-use burn::prelude::*;
-use limbs_policy::dist::{sample, Sample};
-use limbs_policy::{LevelPlan, Policy, OUT_DIM};
+use limbs_policy::Agent;
 use limbs_sim::{EpisodeStats, LimbAction, VecEnv, OBS_DIM};
-use rand_chacha::ChaCha8Rng;
 
-use crate::normalize::{RewardScaler, RunningMeanStd};
-
-/// Clip of normalised observations.
-pub const OBS_CLIP: f32 = 10.0;
+use crate::reward_scale::RewardScaler;
 
 /// One rollout, `steps × rows` with `rows = envs × limbs`.
 #[derive(Debug, Clone, Default)]
@@ -49,75 +43,20 @@ pub struct Rollout {
     pub finished: Vec<EpisodeStats>,
 }
 
-/// Evaluates `policy` on normalised observations of whole environments (`rows × OBS_DIM`)
-/// with env-local parent arrays of `limbs` each; returns `rows × OUT_DIM`.
-pub fn forward_rows(
-    policy: &Policy,
-    obs: &[f32],
-    parents: &[i32],
-    limbs: usize,
-    device: &Device,
-) -> Vec<f32> {
-    let rows = parents.len();
-    let global: Vec<i32> = parents
-        .iter()
-        .enumerate()
-        .map(|(r, &p)| {
-            if p < 0 {
-                -1
-            } else {
-                (r / limbs * limbs) as i32 + p
-            }
-        })
-        .collect();
-    let plan = LevelPlan::from_parents(&global).to_device(device);
-    let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, OBS_DIM]), device);
-    policy
-        .forward(x, &plan)
-        .into_data()
-        .try_to_vec::<f32>()
-        .expect("f32 outputs")
-}
-
-/// The torque log-std of a policy, on the CPU.
-pub fn log_std_of(policy: &Policy) -> [f32; 3] {
-    let v = policy
-        .log_std
-        .val()
-        .into_data()
-        .try_to_vec::<f32>()
-        .expect("f32");
-    [v[0], v[1], v[2]]
-}
-
-/// Turns samples into arena actions.
-pub fn to_actions(samples: &[Sample], actions: &mut [LimbAction]) {
-    for (a, s) in actions.iter_mut().zip(samples) {
-        *a = LimbAction {
-            torque: s.torque,
-            link: s.link,
-            unlink: s.unlink,
-        };
-    }
-}
-
 /// Everything the collector carries from one rollout to the next.
 pub struct Collector {
     /// The arenas.
     pub envs: VecEnv,
-    /// Observation statistics (updated while collecting).
-    pub obs_rms: RunningMeanStd,
+    /// The acting policy (sampling), whose observation statistics are updated while
+    /// collecting; the trainer swaps its weights in after each update.
+    pub agent: Agent,
     /// Reward scaling (used when `scale` is on).
     pub rewards: RewardScaler,
     /// Whether to scale rewards.
     pub scale: bool,
-    /// Sampling stream.
-    pub rng: ChaCha8Rng,
     /// Discount, for the truncation bootstrap.
     pub gamma: f32,
-    samples: Vec<Sample>,
     actions: Vec<LimbAction>,
-    normed: Vec<f32>,
     /// Per environment: the actions taken since its current episode began (step-major),
     /// which with [`limbs_sim::Env::episode_start`] rebuild the arena on resume.
     history: Vec<Vec<LimbAction>>,
@@ -136,25 +75,15 @@ pub struct CollectorState {
 }
 
 impl Collector {
-    /// A collector over `envs`.
-    pub fn new(
-        envs: VecEnv,
-        obs_rms: RunningMeanStd,
-        rewards: RewardScaler,
-        scale: bool,
-        rng: ChaCha8Rng,
-        gamma: f32,
-    ) -> Self {
+    /// A collector of `agent`'s actions in `envs`.
+    pub fn new(envs: VecEnv, agent: Agent, rewards: RewardScaler, scale: bool, gamma: f32) -> Self {
         let rows = envs.num_envs() * envs.num_limbs();
         Self {
-            obs_rms,
+            agent,
             rewards,
             scale,
-            rng,
             gamma,
-            samples: Vec::with_capacity(rows),
             actions: vec![LimbAction::default(); rows],
-            normed: Vec::with_capacity(rows * OBS_DIM),
             history: vec![Vec::new(); envs.num_envs()],
             envs,
         }
@@ -163,7 +92,7 @@ impl Collector {
     /// The state to save for an exact resume.
     pub fn state(&self) -> CollectorState {
         CollectorState {
-            rng: limbs_sim::RngState::of(&self.rng),
+            rng: limbs_sim::RngState::of(self.agent.rng()),
             episode_starts: self.envs.envs().iter().map(|e| e.episode_start()).collect(),
             actions: self.history.clone(),
         }
@@ -175,7 +104,7 @@ impl Collector {
         self.envs
             .replay_episodes(&state.episode_starts, &state.actions)?;
         self.history = state.actions.clone();
-        self.rng = state.rng.to_rng();
+        self.agent.set_rng(state.rng.to_rng());
         Ok(())
     }
 
@@ -186,17 +115,11 @@ impl Collector {
         }
     }
 
-    /// Runs `steps` steps of `policy` (an inference copy) in every arena.
-    pub fn collect(
-        &mut self,
-        policy: &Policy,
-        steps: usize,
-        device: &Device,
-    ) -> Result<Rollout, limbs_sim::SimError> {
+    /// Runs `steps` steps of the agent in every arena.
+    pub fn collect(&mut self, steps: usize) -> Result<Rollout, limbs_sim::SimError> {
         let e = self.envs.num_envs();
         let n = self.envs.num_limbs();
         let rows = e * n;
-        let log_std = log_std_of(policy);
         let mut ro = Rollout {
             steps,
             envs: e,
@@ -207,21 +130,18 @@ impl Collector {
         let mut reset = vec![false; rows];
         for _ in 0..steps {
             let raw = self.envs.observations();
-            self.obs_rms.update(raw);
-            self.obs_rms.normalize(raw, OBS_CLIP, &mut self.normed);
+            self.agent.observe(raw);
             self.current_parents(&mut parents);
-            let out = forward_rows(policy, &self.normed, &parents, n, device);
-            sample(&out, &log_std, false, &mut self.rng, &mut self.samples);
-            to_actions(&self.samples, &mut self.actions);
-            ro.obs.extend_from_slice(&self.normed);
-            ro.parents.extend_from_slice(&parents);
-            for s in &self.samples {
+            let samples = self.agent.act_rows(raw, &parents, n, &mut self.actions);
+            for s in samples {
                 ro.torque.extend_from_slice(&s.torque);
                 ro.link.push(s.link as u8 as f32);
                 ro.unlink.push(s.unlink as u8 as f32);
                 ro.log_prob.push(s.log_prob);
                 ro.value.push(s.value);
             }
+            ro.obs.extend_from_slice(self.agent.normalized());
+            ro.parents.extend_from_slice(&parents);
             self.envs.step(&self.actions)?;
             let mut r = self.envs.rewards().to_vec();
             for (k, o) in self.envs.outcomes().iter().enumerate() {
@@ -251,13 +171,10 @@ impl Collector {
                     );
                     fin_par.extend_from_slice(&self.envs.final_parents()[k * n..(k + 1) * n]);
                 }
-                let mut fin_norm = Vec::new();
-                self.obs_rms.normalize(&fin_obs, OBS_CLIP, &mut fin_norm);
-                let out = forward_rows(policy, &fin_norm, &fin_par, n, device);
+                let values = self.agent.values(&fin_obs, &fin_par, n);
                 for (j, &k) in truncated.iter().enumerate() {
                     for i in 0..n {
-                        r[k * n + i] +=
-                            self.gamma * out[(j * n + i) * OUT_DIM + limbs_policy::model::VALUE];
+                        r[k * n + i] += self.gamma * values[j * n + i];
                     }
                 }
             }
@@ -266,14 +183,8 @@ impl Collector {
             ro.finished
                 .extend(self.envs.finished_episodes().into_iter().map(|f| f.stats));
         }
-        let raw = self.envs.observations().to_vec();
-        self.obs_rms.normalize(&raw, OBS_CLIP, &mut self.normed);
         self.current_parents(&mut parents);
-        let out = forward_rows(policy, &self.normed, &parents, n, device);
-        ro.last_value = out
-            .chunks_exact(OUT_DIM)
-            .map(|row| row[limbs_policy::model::VALUE])
-            .collect();
+        ro.last_value = self.agent.values(self.envs.observations(), &parents, n);
         Ok(ro)
     }
 }

@@ -1,27 +1,27 @@
 //! The training loop, top to bottom: set up the run folder, then repeat
-//! collect → advantages → PPO epochs → log → evaluate → checkpoint, and plot at the end.
+//! collect → advantages → PPO epochs → log → evaluate → checkpoint.
 //!
 //! Run folder `runs/<name>/`: `config.toml` (resolved), `command.txt` (command line and git
 //! revision), `metrics.{csv,jsonl}`, `eval.{csv,jsonl}`, `checkpoint.safetensors` (latest),
-//! `final.safetensors`, `curves.{png,svg}`.
+//! `final.safetensors`. Curves are drawn by `limbs-report` (the `limbs train` command does
+//! so when the run ends).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use burn::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
-use limbs_policy::{cpu, Policy};
-use limbs_sim::{scenario, EnvConfig, VecEnv, OBS_DIM};
+use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
+use limbs_sim::{evaluate, EvalSpec, VecEnv, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::config::TrainConfig;
-use crate::evaluate::{evaluate, mean_std, EvalSpec};
-use crate::metrics::{read_jsonl, EvalRow, Log, UpdateRow};
-use crate::normalize::{RewardScaler, RunningMeanStd};
+use crate::metrics::{EvalRow, Log, UpdateRow};
+use crate::reward_scale::RewardScaler;
 use crate::rollout::Collector;
-use crate::{io_err, plot, ppo, TrainError};
+use crate::{io_err, ppo, TrainError};
 
 /// Options that are not part of the config.
 #[derive(Debug, Clone, Default)]
@@ -53,11 +53,6 @@ pub struct RunSummary {
     pub final_eval: EvalRow,
 }
 
-/// The arena config of a training config.
-pub fn env_config(cfg: &TrainConfig) -> Result<EnvConfig, TrainError> {
-    Ok(scenario::load(&cfg.env.scenario)?.with_overrides(&cfg.env.overrides)?)
-}
-
 fn git_revision() -> String {
     std::process::Command::new("git")
         .args(["rev-parse", "--short", "HEAD"])
@@ -68,13 +63,17 @@ fn git_revision() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// The seed of a run's periodic evaluations: fixed per run, apart from its training streams.
+pub fn eval_seed(cfg: &TrainConfig) -> u64 {
+    cfg.seed ^ 0xE7A1_0000
+}
+
 /// Trains a policy as configured; returns where the run was written.
 pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     cfg.validate()?;
-    let env_cfg = env_config(&cfg)?;
+    let env_cfg = cfg.env_config()?;
     let n = env_cfg.episode.num_limbs;
     let device = cpu().autodiff();
-    let infer_device = cpu();
 
     // ---- run folder ----
     let dir = match &opts.resume {
@@ -112,7 +111,14 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         } else {
             std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
                 .map_err(|e| io_err(dir.join("config.toml"), e))?;
-            let policy = Policy::new(&cfg.policy, OBS_DIM, n, cfg.seed, &device)?;
+            let policy = Policy::new(
+                cfg.method.kind(),
+                &cfg.policy,
+                OBS_DIM,
+                n,
+                cfg.seed,
+                &device,
+            )?;
             let rows = cfg.env.num_envs * n;
             (
                 policy,
@@ -144,12 +150,13 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         stream_seed,
         cfg.env.threads,
     )?;
+    let mut agent = Agent::new(policy.valid(), obs_rms, ActionMode::Sampled);
+    agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
     let mut collector = Collector::new(
         envs,
-        obs_rms,
+        agent,
         reward_scaler,
         cfg.ppo.scale_rewards,
-        ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED),
         cfg.ppo.gamma as f32,
     );
     let mut shuffle_rng = ChaCha8Rng::seed_from_u64(stream_seed ^ 0xBA7C);
@@ -182,32 +189,29 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     let start = Instant::now();
     let start_step = global_step;
     let mut last_eval = EvalRow::default();
-    let run_eval = |policy: &Policy,
+    let eval_mode = if cfg.eval.deterministic {
+        ActionMode::Deterministic
+    } else {
+        ActionMode::Sampled
+    };
+    let run_eval = |policy: Policy,
                     obs_rms: &RunningMeanStd,
                     global_step: usize|
      -> Result<EvalRow, TrainError> {
-        let r = evaluate(
-            policy,
-            obs_rms,
-            &env_cfg,
-            EvalSpec {
-                episodes: cfg.eval.episodes,
-                steps: cfg.eval.steps,
-                seed: cfg.seed ^ 0xE7A1_0000,
-                deterministic: cfg.eval.deterministic,
-            },
-            &infer_device,
-        )?;
-        let (sm, ss) = mean_std(&r.scores);
-        let (nm, ns) = mean_std(&r.normalized);
-        let (am, _) = mean_std(&r.assembly_sizes);
+        let mut agent = Agent::new(policy, obs_rms.clone(), eval_mode);
+        let spec = EvalSpec {
+            episodes: cfg.eval.episodes,
+            steps: cfg.eval.steps,
+            seed: eval_seed(&cfg),
+        };
+        let s = evaluate(&mut agent, &env_cfg, spec)?.summary();
         Ok(EvalRow {
             global_step,
-            score_mean: sm,
-            score_std: ss,
-            normalized_mean: nm,
-            normalized_std: ns,
-            mean_assembly_size: am,
+            score_mean: s.score_mean,
+            score_std: s.score_std,
+            normalized_mean: s.normalized_mean,
+            normalized_std: s.normalized_std,
+            mean_assembly_size: s.mean_assembly_size,
         })
     };
 
@@ -218,8 +222,8 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     while update < stop_at {
         update += 1;
         // ---- collect ----
-        let inference = policy.valid();
-        let ro = collector.collect(&inference, steps_per_env, &infer_device)?;
+        collector.agent.set_policy(policy.valid());
+        let ro = collector.collect(steps_per_env)?;
         global_step += steps_per_update;
         // ---- optimise ----
         let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
@@ -311,7 +315,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         let last = update == num_updates;
         let stopping = update == stop_at;
         if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
-            last_eval = run_eval(&policy.valid(), &collector.obs_rms, global_step)?;
+            last_eval = run_eval(policy.valid(), collector.agent.obs_rms(), global_step)?;
             eval_log.write(&last_eval)?;
         }
         if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0) {
@@ -321,7 +325,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 update,
                 global_step,
                 elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-                obs_count: collector.obs_rms.count,
+                obs_count: collector.agent.obs_rms().count,
                 reward_scaler: collector.rewards.clone(),
                 resume: None,
             };
@@ -333,7 +337,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 &ckpt_path,
                 &policy.valid(),
                 Some(&optim),
-                &collector.obs_rms,
+                collector.agent.obs_rms(),
                 &meta,
                 Some(&resume),
             )?;
@@ -342,7 +346,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                     &dir.join("final.safetensors"),
                     &policy.valid(),
                     None,
-                    &collector.obs_rms,
+                    collector.agent.obs_rms(),
                     &meta,
                     None,
                 )?;
@@ -350,34 +354,10 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         }
     }
     bar.finish_and_clear();
-    let updates: Vec<UpdateRow> = read_jsonl(&dir.join("metrics.jsonl"))?;
-    let evals: Vec<EvalRow> = read_jsonl(&dir.join("eval.jsonl"))?;
-    plot::curves(
-        &dir,
-        &format!("{} on {}", cfg.policy.kind.name(), cfg.env.scenario),
-        &updates,
-        &evals,
-    )?;
     Ok(RunSummary {
         dir,
         global_step,
         elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
         final_eval: last_eval,
     })
-}
-
-/// Loads a model for evaluation: a run folder (its `final.safetensors`, else its latest
-/// `checkpoint.safetensors`) or a checkpoint file.
-pub fn load_model(path: &Path) -> Result<checkpoint::Loaded, TrainError> {
-    let file = if path.is_dir() {
-        let f = path.join("final.safetensors");
-        if f.exists() {
-            f
-        } else {
-            path.join("checkpoint.safetensors")
-        }
-    } else {
-        path.to_path_buf()
-    };
-    checkpoint::load(&file, &cpu())
 }

@@ -1,11 +1,10 @@
 //! End-to-end tests of training: PPO learns a tiny task, checkpoints reload exactly,
 //! and a run is reproducible from its seed.
 
-use limbs_policy::{cpu, Policy};
-use limbs_sim::OBS_DIM;
-use limbs_train::evaluate::{evaluate, mean_std, EvalSpec};
-use limbs_train::normalize::RunningMeanStd;
-use limbs_train::trainer::{env_config, load_model, train, RunOptions};
+use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
+use limbs_sim::{evaluate, EvalSpec, OBS_DIM};
+use limbs_train::load_model;
+use limbs_train::trainer::{eval_seed, train, RunOptions};
 use limbs_train::TrainConfig;
 
 /// One limb that should learn to stand on its end: 100-step episodes, 40,960 env steps.
@@ -41,22 +40,16 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     let tmp = std::env::temp_dir().join(format!("limbs-train-test-{}", std::process::id()));
     let cfg = tiny("tiny");
     // The untrained policy, evaluated exactly as the trainer evaluates.
-    let env_cfg = env_config(&cfg).unwrap();
-    let fresh = Policy::new(&cfg.policy, OBS_DIM, 1, cfg.seed, &cpu()).unwrap();
-    let before = evaluate(
-        &fresh,
-        &RunningMeanStd::new(OBS_DIM),
-        &env_cfg,
-        EvalSpec {
-            episodes: 8,
-            steps: 100,
-            seed: 1,
-            deterministic: false,
-        },
-        &cpu(),
-    )
-    .unwrap();
-    let (before_mean, _) = mean_std(&before.normalized);
+    let env_cfg = cfg.env_config().unwrap();
+    let fresh = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 1, cfg.seed, &cpu()).unwrap();
+    let mut agent = Agent::new(fresh, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
+    let spec = |seed| EvalSpec {
+        episodes: 8,
+        steps: 100,
+        seed,
+    };
+    let before = evaluate(&mut agent, &env_cfg, spec(1)).unwrap();
+    let before_mean = before.summary().normalized_mean;
     assert_eq!(
         before.limbs_by_assembly_size,
         vec![1.0],
@@ -77,20 +70,9 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
 
     // The saved model reproduces the run's final evaluation bit for bit.
     let loaded = load_model(&summary.dir).unwrap();
-    let again = evaluate(
-        &loaded.policy,
-        &loaded.obs_rms,
-        &env_cfg,
-        EvalSpec {
-            episodes: 8,
-            steps: 100,
-            seed: cfg.seed ^ 0xE7A1_0000,
-            deterministic: false,
-        },
-        &cpu(),
-    )
-    .unwrap();
-    let (m, _) = mean_std(&again.normalized);
+    let mut agent = loaded.into_agent(ActionMode::Sampled);
+    let again = evaluate(&mut agent, &env_cfg, spec(eval_seed(&cfg))).unwrap();
+    let m = again.summary().normalized_mean;
     assert_eq!(m, after, "reloaded model must act identically");
 
     // Same seed, same run: the metrics logs are identical (SPS aside).
@@ -177,4 +159,112 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let cmd = std::fs::read_to_string(tmp.join("split/command.txt")).unwrap();
     assert!(cmd.contains("resumed at update 3"), "{cmd}");
     std::fs::remove_dir_all(&tmp).ok();
+}
+
+/// The joint-advantage mode (the paper's Algorithm 2) trains: two updates of three limbs
+/// give finite losses, and a different result from the per-limb mode.
+#[test]
+fn joint_advantages_train_and_differ_from_per_limb_ones() {
+    let tmp = std::env::temp_dir().join(format!("limbs-joint-test-{}", std::process::id()));
+    let run = |mode: &str| {
+        let cfg = TrainConfig::default()
+            .with_overrides(&[
+                format!("name={mode}"),
+                "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=100\"]".into(),
+                "env.num_envs=4".into(),
+                "ppo.steps_per_update=256".into(),
+                "ppo.minibatches=4".into(),
+                format!("ppo.advantages=\"{mode}\""),
+                "total_steps=512".into(),
+                "eval.episodes=2".into(),
+                "eval.steps=20".into(),
+            ])
+            .unwrap();
+        train(cfg, &opts(&tmp)).unwrap();
+        std::fs::read_to_string(tmp.join(mode).join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+            .collect::<Vec<_>>()
+    };
+    let (joint, per_limb) = (run("joint"), run("per_limb"));
+    assert_eq!(joint.len(), 2);
+    for row in &joint {
+        for key in ["policy_loss", "value_loss", "entropy", "approx_kl"] {
+            assert!(
+                row[key].as_f64().is_some_and(f64::is_finite),
+                "{key}: {row}"
+            );
+        }
+    }
+    assert_ne!(
+        joint[1]["policy_loss"], per_limb[1]["policy_loss"],
+        "the advantage mode must matter"
+    );
+    std::fs::remove_dir_all(&tmp).ok();
+}
+
+/// Every shipped run folder's config reads (configs written before `method` existed infer
+/// it from `[policy] kind` and the chain override), and names the method of its folder.
+#[test]
+fn shipped_model_configs_still_parse_with_the_method_of_their_folder() {
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models");
+    let mut seen = 0;
+    for task in ["standup", "standup-wind", "locomotion"] {
+        for method_dir in std::fs::read_dir(models.join(task)).unwrap() {
+            let method_dir = method_dir.unwrap().path();
+            let folder = method_dir
+                .file_name()
+                .unwrap()
+                .to_string_lossy()
+                .into_owned();
+            for seed in std::fs::read_dir(&method_dir).unwrap() {
+                let path = seed.unwrap().path().join("config.toml");
+                let text = std::fs::read_to_string(&path).unwrap();
+                let cfg = TrainConfig::from_toml_str(&text, &path.display().to_string())
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert_eq!(cfg.method.name(), folder, "{}", path.display());
+                assert!(
+                    cfg.env.overrides.iter().all(|o| !o.contains("morphology")),
+                    "{:?}",
+                    cfg.env.overrides
+                );
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen >= 30, "{seen} shipped runs");
+    // A shipped fixed-chain checkpoint loads with its method (from the checkpoint's own
+    // copy of the config) and is tested on the chain.
+    let m = load_model(&models.join("standup/monolithic-fixed/seed0")).unwrap();
+    assert_eq!(m.meta.config.method, limbs_policy::Method::MonolithicFixed);
+    let env = m.test_scenario("standup-winds", &[]).unwrap();
+    assert_eq!(env.episode.morphology, limbs_sim::Morphology::Chain);
+}
+
+#[test]
+fn a_config_may_not_name_the_network_twice_or_set_the_body_by_override() {
+    let both = "method = \"dgn\"\n[policy]\nkind = \"monolithic\"\n";
+    let e = TrainConfig::from_toml_str(both, "both.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("policy.kind"), "{e}");
+    let body = "method = \"dgn\"\n[env]\noverrides = [\"episode.morphology=chain\"]\n";
+    let e = TrainConfig::from_toml_str(body, "body.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("env.overrides") && e.contains("dgn-static"),
+        "{e}"
+    );
+    let legacy = "[policy]\nkind = \"dgn\"\n[env]\noverrides = [\"episode.morphology=chain\"]\n";
+    let cfg = TrainConfig::from_toml_str(legacy, "legacy.toml").unwrap();
+    assert_eq!(cfg.method, limbs_policy::Method::DgnStatic);
+    assert!(cfg.env.overrides.is_empty());
+    // What is written back has the method and no legacy fields.
+    let text = cfg.to_toml_string();
+    assert!(
+        text.contains("method = \"dgn-static\"") && !text.contains("kind"),
+        "{text}"
+    );
 }

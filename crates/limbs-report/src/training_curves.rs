@@ -6,10 +6,12 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use limbs_train::metrics::{read_jsonl, EvalRow};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::metrics::{read_jsonl, EvalRow};
-use crate::{io_err, TrainError};
+use crate::figures::{chart, legend, method_color, write_figure, Panel};
+use crate::{io_err, plot_err, ReportError};
 
 /// The evaluation log of one run.
 #[derive(Debug, Clone)]
@@ -40,7 +42,7 @@ pub struct MethodCurve {
 pub const TRAINING_TASKS: [&str; 3] = ["standup", "standup-wind", "locomotion"];
 
 /// Sorted sub-folders of `p`.
-pub fn sub_dirs(p: &Path) -> Result<Vec<PathBuf>, TrainError> {
+pub fn sub_dirs(p: &Path) -> Result<Vec<PathBuf>, ReportError> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(p)
         .map_err(|e| io_err(p, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -59,7 +61,7 @@ pub fn dir_name(p: &Path) -> String {
 
 /// Finds every `<root>/<task>/<method>/<seed>/eval.jsonl` of the [`TRAINING_TASKS`],
 /// sorted by path.
-pub fn discover(root: &Path) -> Result<Vec<RunCurve>, TrainError> {
+pub fn discover(root: &Path) -> Result<Vec<RunCurve>, ReportError> {
     let mut runs = Vec::new();
     for task in sub_dirs(root)? {
         if !TRAINING_TASKS.contains(&dir_name(&task).as_str()) {
@@ -126,37 +128,18 @@ pub fn method_curves(runs: &[RunCurve]) -> BTreeMap<String, Vec<MethodCurve>> {
     out
 }
 
-fn plot_err(e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io {
-        path: "training-curves".into(),
-        message: e.to_string(),
-    }
+/// One task's panel of the training-curve figure.
+struct TaskPanel<'a> {
+    task: &'a str,
+    curves: &'a [MethodCurve],
 }
 
-/// Colour of a method, stable across figures.
-pub fn method_color(method: &str) -> RGBColor {
-    match method {
-        "dgn" => RGBColor(214, 39, 40),
-        "dgn-nomsg" => RGBColor(255, 127, 14),
-        "dgn-static" => RGBColor(148, 103, 189),
-        "dgn-topdown" => RGBColor(140, 86, 75),
-        "dgn-both" => RGBColor(227, 119, 194),
-        "monolithic-dynamic" => RGBColor(31, 119, 180),
-        "monolithic-fixed" => RGBColor(44, 160, 44),
-        _ => RGBColor(90, 90, 90),
-    }
-}
-
-fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
-    tasks: &BTreeMap<String, Vec<MethodCurve>>,
-) -> Result<(), TrainError>
-where
-    DB::ErrorType: 'static,
-{
-    root.fill(&WHITE).map_err(plot_err)?;
-    let panels = root.split_evenly((1, tasks.len().max(1)));
-    for (area, (task, curves)) in panels.into_iter().zip(tasks) {
+impl Panel for TaskPanel<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), ReportError>
+    where
+        DB::ErrorType: 'static,
+    {
+        let (task, curves) = (self.task, self.curves);
         let x_max = curves
             .iter()
             .flat_map(|c| c.points.iter().map(|p| p.0))
@@ -174,13 +157,7 @@ where
             .flat_map(|c| c.points.iter().map(|p| p.1 - p.2))
             .fold(0.0f64, f64::min)
             * 1.1;
-        let mut chart = ChartBuilder::on(&area)
-            .caption(task, ("sans-serif", 22))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..x_max, y_min..y_max)
-            .map_err(plot_err)?;
+        let mut chart = chart(area, task, 22, 0.0..x_max, y_min..y_max)?;
         chart
             .configure_mesh()
             .x_desc("env steps")
@@ -220,21 +197,14 @@ where
                     PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(plot_err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight, 0.85)?;
+        Ok(())
     }
-    root.present().map_err(plot_err)?;
-    Ok(())
 }
 
 /// The method of the appendix's variant of Figure 4 (DGN on the fixed chain), left out of
 /// the main figure as in the paper.
-pub const APPENDIX_ONLY_METHOD: &str = "dgn-static";
+pub const APPENDIX_ONLY_METHOD: &str = limbs_policy::Method::DgnStatic.name();
 
 /// What [`training_curves`] drew.
 #[derive(Debug, Clone)]
@@ -247,19 +217,16 @@ pub struct TrainingCurves {
 }
 
 /// Draws `tasks` as `<out>/<stem>.png` and `<out>/<stem>.svg`, one panel per task.
-fn write_figure(
+fn write_tasks_figure(
     out: &Path,
     stem: &str,
     tasks: &BTreeMap<String, Vec<MethodCurve>>,
-) -> Result<(), TrainError> {
-    let w = 620 * tasks.len().max(1) as u32;
-    let png = out.join(format!("{stem}.png"));
-    draw(
-        BitMapBackend::new(&png, (w, 480)).into_drawing_area(),
-        tasks,
-    )?;
-    let svg = out.join(format!("{stem}.svg"));
-    draw(SVGBackend::new(&svg, (w, 480)).into_drawing_area(), tasks)
+) -> Result<(), ReportError> {
+    let panels: Vec<TaskPanel> = tasks
+        .iter()
+        .map(|(task, curves)| TaskPanel { task, curves })
+        .collect();
+    write_figure(&out.join(stem), &panels, (620, 480))
 }
 
 /// Writes, for the runs under `root`: `<out>/training-curves.{png,svg}` (the paper's
@@ -267,17 +234,16 @@ fn write_figure(
 /// (its appendix variant: every method, on the tasks that have an [`APPENDIX_ONLY_METHOD`]
 /// run; not written when none has) and `<out>/training-curves.csv` (every curve). Returns
 /// every curve, by task, and the stems of the figures it wrote.
-pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, TrainError> {
+pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, ReportError> {
     let runs = discover(root)?;
     if runs.is_empty() {
-        return Err(TrainError::Io {
-            path: root.display().to_string(),
+        return Err(ReportError::Models {
+            root: root.display().to_string(),
             message: "no <task>/<method>/<seed>/eval.jsonl under it".into(),
         });
     }
     let tasks = method_curves(&runs);
     std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
-    crate::plot::register_font();
     let main: BTreeMap<String, Vec<MethodCurve>> = tasks
         .iter()
         .map(|(task, curves)| {
@@ -285,7 +251,7 @@ pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, TrainE
             (task.clone(), kept.cloned().collect())
         })
         .collect();
-    write_figure(out, "training-curves", &main)?;
+    write_tasks_figure(out, "training-curves", &main)?;
     let mut figures = vec!["training-curves"];
     let with_static: BTreeMap<String, Vec<MethodCurve>> = tasks
         .iter()
@@ -293,7 +259,7 @@ pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, TrainE
         .map(|(task, curves)| (task.clone(), curves.clone()))
         .collect();
     if !with_static.is_empty() {
-        write_figure(out, "training-curves-static", &with_static)?;
+        write_tasks_figure(out, "training-curves-static", &with_static)?;
         figures.push("training-curves-static");
     }
     let mut csv = String::from("task,method,seeds,global_step,normalized_mean,band\n");
@@ -351,7 +317,7 @@ mod tests {
         let write_run = |task: &str, method: &str, score: f64| {
             let dir = root.join("models").join(task).join(method).join("seed0");
             std::fs::create_dir_all(&dir).unwrap();
-            let mut log = crate::metrics::Log::open(&dir, "eval").unwrap();
+            let mut log = limbs_train::metrics::Log::open(&dir, "eval").unwrap();
             for step in [100, 200] {
                 log.write(&row(step, score, 0.1)).unwrap();
             }

@@ -12,33 +12,35 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::compare::{dir_name, method_color, sub_dirs, TRAINING_TASKS};
+use crate::figures::method_color;
 use crate::figures::{write_line_panels, write_stacked_panels, LinePanel, Series, StackedPanel};
-use crate::metrics::{read_jsonl, EvalRow, UpdateRow};
-use crate::{io_err, TrainError};
+use crate::training_curves::{dir_name, sub_dirs, TRAINING_TASKS};
+use limbs_policy::{Body, Method};
+use limbs_train::metrics::{read_jsonl, EvalRow, UpdateRow};
+
+use crate::{io_err, ReportError};
 
 /// Bins along the env-step axis of the training distribution figure.
 pub const TRAINING_BINS: usize = 60;
 
-/// Methods whose bodies form during the episode.
-pub const DYNAMIC_METHODS: [&str; 5] = [
-    "dgn",
-    "dgn-nomsg",
-    "dgn-topdown",
-    "dgn-both",
-    "monolithic-dynamic",
-];
+/// Names of the methods whose bodies form during the episode, in table order.
+pub fn dynamic_methods() -> impl Iterator<Item = &'static str> {
+    Method::ALL
+        .into_iter()
+        .filter(|m| m.body() == Body::Dynamic)
+        .map(Method::name)
+}
 
 /// Writes `<out>/assembly-sizes-training.{png,svg,csv}` when any run logged the
 /// distribution; returns the panels drawn.
 pub fn assembly_sizes_over_training(
     root: &Path,
     out: &Path,
-) -> Result<Vec<StackedPanel>, TrainError> {
+) -> Result<Vec<StackedPanel>, ReportError> {
     let mut panels = Vec::new();
     let mut csv = String::from("task,method,seeds,global_step,size,fraction\n");
     for task in TRAINING_TASKS {
-        for method in DYNAMIC_METHODS {
+        for method in dynamic_methods() {
             let dir = root.join(task).join(method);
             if !dir.is_dir() {
                 continue;
@@ -151,7 +153,7 @@ fn late_evals(evals: &[EvalRow], budget: usize) -> Vec<f64> {
 
 /// Writes `<out>/limb-count.{png,svg,csv}` from `<root>/limb-count/<task>/limbs<k>/` (and
 /// the task's 6-limb `monolithic-fixed` seeds) when such runs exist; returns the points.
-pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, TrainError> {
+pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, ReportError> {
     let base = root.join("limb-count");
     let mut points = Vec::new();
     let mut panels = Vec::new();
@@ -183,7 +185,7 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, TrainE
             .map(|e| e.iter().map(|r| r.global_step).max().unwrap_or(0))
             .min()
             .unwrap_or(0);
-        let six = root.join(task).join("monolithic-fixed");
+        let six = root.join(task).join(Method::MonolithicFixed.name());
         if !runs.contains_key(&6) && six.is_dir() {
             for seed in sub_dirs(&six)? {
                 let log = seed.join("eval.jsonl");
@@ -198,7 +200,7 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, TrainE
             if vals.is_empty() {
                 continue;
             }
-            let (m, s) = crate::evaluate::mean_std(&vals);
+            let (m, s) = limbs_sim::evaluation::mean_std(&vals);
             points.push(LimbCountPoint {
                 task: task.into(),
                 limbs: k,
@@ -210,8 +212,8 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, TrainE
             series.push((k as f64, m, s));
         }
         let mut lines = vec![Series {
-            label: "monolithic-fixed".into(),
-            color: method_color("monolithic-fixed"),
+            label: Method::MonolithicFixed.name().into(),
+            color: method_color(Method::MonolithicFixed.name()),
             dashed: false,
             points: series.clone(),
         }];

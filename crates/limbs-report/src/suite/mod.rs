@@ -1,4 +1,4 @@
-//! `limbs suite`: the paper's Tables 1 and 2 from a models tree. Every (model, scenario)
+//! The paper's evaluation protocol (`limbs suite`): Tables 1 and 2 from a models tree. Every (model, scenario)
 //! pair is evaluated (50 episodes of 1200 steps by default, the paper's protocol), then the
 //! rows are written as Markdown tables with the percentage of training performance
 //! retained, the same cells as CSV (`tables.csv`: mean, std over seeds and over episodes)
@@ -21,24 +21,32 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use crate::training::model_scenario;
-use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
-use limbs_train::evaluate::{evaluate, mean_std, EvalSpec};
-use limbs_train::trainer::load_model;
+use limbs_policy::{ActionMode, Method};
+use limbs_sim::evaluation::mean_std;
+use limbs_sim::{evaluate, EvalSpec};
+use limbs_train::load_model;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::{io_err, ReportError};
+
+type Result<T> = std::result::Result<T, ReportError>;
+
 /// One section of a table: a training task, its training scenario and its zero-shot rows.
-struct Section {
-    task: &'static str,
-    title: &'static str,
-    training: (&'static str, &'static str),
-    zero_shot: &'static [(&'static str, &'static str)],
+#[derive(Debug, Clone, Copy)]
+pub struct Section {
+    /// Task folder of the models tree (`standup`, `standup-wind`, `locomotion`).
+    pub task: &'static str,
+    /// Section title, as in the paper.
+    pub title: &'static str,
+    /// Row label and scenario of the training environment.
+    pub training: (&'static str, &'static str),
+    /// Row labels and scenarios of the zero-shot environments.
+    pub zero_shot: &'static [(&'static str, &'static str)],
 }
 
 /// Table 1 of the paper: zero-shot generalisation to the number of limbs.
-const TABLE1: &[Section] = &[
+pub const TABLE1: &[Section] = &[
     Section {
         task: "standup",
         title: "Standing Up Task",
@@ -66,7 +74,7 @@ const TABLE1: &[Section] = &[
 ];
 
 /// Table 2 of the paper: zero-shot generalisation to novel environments.
-const TABLE2: &[Section] = &[
+pub const TABLE2: &[Section] = &[
     Section {
         task: "standup",
         title: "Standing Up Task",
@@ -101,74 +109,140 @@ const TABLE2: &[Section] = &[
     },
 ];
 
-/// Column order of the tables (methods not present are left out).
-const METHODS: &[&str] = &[
-    "dgn",
-    "dgn-nomsg",
-    "dgn-topdown",
-    "dgn-both",
-    "monolithic-dynamic",
-    "monolithic-fixed",
-    "dgn-static",
+/// The paper's numbers for one row of its Tables 1 and 2: raw scores in the paper's own
+/// units (stand-up: the summed top height over 1200 steps of its Unity limbs; locomotion:
+/// distance), for DGN with messages and the monolithic policy on a dynamic and on a fixed
+/// body (`None`: the paper's n/a).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperRow {
+    /// The scenario of our row.
+    pub scenario: &'static str,
+    /// DGN (ours, in the paper).
+    pub dgn: f64,
+    /// Monolithic policy, dynamic graph.
+    pub monolithic_dynamic: Option<f64>,
+    /// Monolithic policy, static graph.
+    pub monolithic_fixed: Option<f64>,
+}
+
+const fn row(
+    scenario: &'static str,
+    dgn: f64,
+    monolithic_dynamic: Option<f64>,
+    monolithic_fixed: Option<f64>,
+) -> PaperRow {
+    PaperRow {
+        scenario,
+        dgn,
+        monolithic_dynamic,
+        monolithic_fixed,
+    }
+}
+
+/// Every row of the paper's Tables 1 and 2 (Pathak et al. 2019), transcribed.
+pub const PAPER: &[PaperRow] = &[
+    row("standup", 17518.0, Some(4104.0), Some(5351.0)),
+    row("standup-more", 19796.0, None, None),
+    row("standup-fewer", 10839.0, None, None),
+    row("standup-water-more", 16871.0, None, None),
+    row("standup-winds", 16803.0, Some(3923.0), Some(4531.0)),
+    row("standup-strong-winds", 15853.0, Some(3937.0), Some(4961.0)),
+    row("standup-wind", 18423.0, Some(4176.0), Some(4500.0)),
+    row("standup-wind-more", 15351.0, None, None),
+    row("standup-wind-strong", 17384.0, Some(4010.0), Some(4507.0)),
+    row("standup-wind-water-more-strong", 17068.0, None, None),
+    row("locomotion", 8.71, Some(0.96), Some(2.96)),
+    row("locomotion-more", 5.47, None, None),
+    row("locomotion-fewer", 6.64, None, None),
+    row("locomotion-water-more", 6.57, None, None),
+    row("locomotion-hurdles", 6.39, Some(-0.77), Some(-3.12)),
+    row("locomotion-gaps", 3.25, Some(-0.32), Some(2.09)),
+    row("locomotion-bimodal", 6.62, Some(-0.56), Some(-0.44)),
+    row("locomotion-stairs", 6.6, Some(-8.8), Some(-3.65)),
+    row("locomotion-valley", 5.29, Some(0.47), Some(-1.35)),
 ];
 
-/// Options of `limbs suite`.
-#[derive(clap::Args, Debug, Clone)]
-pub struct SuiteArgs {
-    /// Root of the models tree (`<task>/<method>/seed<k>/`).
-    #[arg(long, default_value = "models")]
-    models: String,
-    /// Output folder for table1.md, table2.md, results.csv and results.json.
-    #[arg(long, default_value = "results")]
-    out: String,
-    /// Episodes per (model, scenario) pair.
-    #[arg(long, default_value_t = 50)]
-    episodes: usize,
-    /// Steps per episode (the paper's test length).
-    #[arg(long, default_value_t = 1200)]
-    steps: usize,
-    /// Seed of the first evaluation episode (episode k of a batch: its own stream).
-    #[arg(long, default_value_t = 1000)]
-    seed: u64,
+/// The paper's row for `scenario`, if the paper has one.
+pub fn paper_row(scenario: &str) -> Option<&'static PaperRow> {
+    PAPER.iter().find(|r| r.scenario == scenario)
+}
+
+/// What the suite runs and where it writes (`limbs suite`'s options).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuiteSpec {
+    /// Root of the models tree (`<task>/<method>/seed<k>/`). Default `models`.
+    pub models: String,
+    /// Output folder for table1.md, table2.md, results.csv and results.json. Default `results`.
+    pub out: String,
+    /// Episodes per (model, scenario) pair. Default 50 (the paper's).
+    pub episodes: usize,
+    /// Steps per episode. Default 1200 (the paper's test length).
+    pub steps: usize,
+    /// Seed of every evaluation batch (arena k of a batch: its own stream). Default 1000.
+    pub seed: u64,
     /// Sample actions instead of acting with the mean torques and thresholded link
-    /// decisions (the default, as in the PPO code the paper built on).
-    #[arg(long)]
-    sampled: bool,
-    /// Evaluations run at once (each is a batch of `episodes` arenas).
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
+    /// decisions (the default, as in the PPO code the paper built on). Default false.
+    pub sampled: bool,
+    /// Evaluations run at once (each is a batch of `episodes` arenas). Default 2.
+    pub jobs: usize,
     /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
-    #[arg(long, default_value_t = 12)]
-    limb_sweep: usize,
+    /// Default 12.
+    pub limb_sweep: usize,
+}
+
+impl Default for SuiteSpec {
+    fn default() -> Self {
+        Self {
+            models: "models".into(),
+            out: "results".into(),
+            episodes: 50,
+            steps: 1200,
+            seed: 1000,
+            sampled: false,
+            jobs: 2,
+            limb_sweep: 12,
+        }
+    }
 }
 
 /// One evaluated (model, scenario) pair.
 #[derive(Debug, Clone, Serialize)]
-struct Cell {
-    task: String,
-    method: String,
-    seed: String,
-    scenario: String,
+pub struct Cell {
+    /// Task folder.
+    pub task: String,
+    /// Method name.
+    pub method: String,
+    /// Seed folder (`seed0`, ...).
+    pub seed: String,
+    /// Test scenario.
+    pub scenario: String,
     /// Limb count imposed on the scenario (the limb sweep), or `None`: the scenario's own.
-    limbs: Option<usize>,
-    /// `None` when the policy cannot run the scenario (monolithic, other limb count).
-    normalized: Option<Stats>,
-    raw: Option<Stats>,
-    mean_assembly_size: Option<f64>,
+    pub limbs: Option<usize>,
+    /// Normalised score over episodes (limb lengths); `None` when the policy cannot run
+    /// the scenario (monolithic, other limb count).
+    pub normalized: Option<Stats>,
+    /// Raw score over episodes (the task's units).
+    pub raw: Option<Stats>,
+    /// Mean over episodes of the mean assembly size.
+    pub mean_assembly_size: Option<f64>,
     /// Fraction of limb-steps in assemblies of 1, 2, ... limbs.
-    limbs_by_assembly_size: Option<Vec<f64>>,
-    note: Option<String>,
+    pub limbs_by_assembly_size: Option<Vec<f64>>,
+    /// Unstable episodes, or why the pair was not evaluated.
+    pub note: Option<String>,
 }
 
+/// Mean and standard deviation over episodes.
 #[derive(Debug, Clone, Copy, Serialize)]
-struct Stats {
-    mean: f64,
-    std: f64,
+pub struct Stats {
+    /// Mean.
+    pub mean: f64,
+    /// Population standard deviation.
+    pub std: f64,
 }
 
 fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
     let mut out = Vec::new();
-    for &method in METHODS {
+    for method in Method::ALL.map(Method::name) {
         let dir = root.join(task).join(method);
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
@@ -206,39 +280,55 @@ type PairResult = (Option<Evaluated>, Option<String>);
 
 fn evaluate_pair(
     model: &Path,
+    method: &str,
     scenario: &str,
     limbs: Option<usize>,
-    args: &SuiteArgs,
+    args: &SuiteSpec,
 ) -> Result<PairResult> {
-    let loaded = load_model(model).with_context(|| format!("loading {}", model.display()))?;
+    let context = || format!("{} on {scenario}", model.display());
+    let loaded = load_model(model).map_err(|source| ReportError::Model {
+        context: context(),
+        source,
+    })?;
+    let trained = loaded.meta.config.method;
+    if trained.name() != method {
+        return Err(ReportError::Models {
+            root: args.models.clone(),
+            message: format!(
+                "{} holds a {trained} model but sits in a `{method}` folder",
+                model.display()
+            ),
+        });
+    }
     let limb_count: Vec<String> = limbs
         .map(|k| format!("episode.num_limbs={k}"))
         .into_iter()
         .collect();
-    let cfg = model_scenario(scenario, &loaded.meta.config.env.overrides, &limb_count)?;
+    let cfg = loaded
+        .test_scenario(scenario, &limb_count)
+        .map_err(|source| ReportError::Model {
+            context: context(),
+            source,
+        })?;
     let n = cfg.episode.num_limbs;
-    if loaded.policy.num_limbs() != 0 && loaded.policy.num_limbs() != n {
+    let mode = if args.sampled {
+        ActionMode::Sampled
+    } else {
+        ActionMode::Deterministic
+    };
+    let mut agent = loaded.into_agent(mode);
+    if let Some(k) = agent.required_limbs().filter(|&k| k != n) {
         return Ok((
             None,
-            Some(format!(
-                "monolithic on {} limbs, scenario has {n}",
-                loaded.policy.num_limbs()
-            )),
+            Some(format!("monolithic on {k} limbs, scenario has {n}")),
         ));
     }
     let spec = EvalSpec {
         episodes: args.episodes,
         steps: args.steps,
         seed: args.seed,
-        deterministic: !args.sampled,
     };
-    let r = evaluate(
-        &loaded.policy,
-        &loaded.obs_rms,
-        &cfg,
-        spec,
-        &limbs_policy::cpu(),
-    )?;
+    let r = evaluate(&mut agent, &cfg, spec)?;
     let (nm, ns) = mean_std(&r.normalized);
     let (sm, ss) = mean_std(&r.scores);
     let (am, _) = mean_std(&r.assembly_sizes);
@@ -311,13 +401,27 @@ fn csv_number(x: Option<f64>) -> String {
 const TABLES_CSV_HEADER: &str = "table,task,method,scenario,kind,seeds,normalized_mean,\
     std_over_seeds,std_over_episodes,raw_mean,retained_percent\n";
 
+/// The paper's numbers of a row as a Markdown cell, `n/a` where it had none.
+fn paper_cell(scenario: &str) -> String {
+    let Some(p) = paper_row(scenario) else {
+        return "-".into();
+    };
+    let f = |x: Option<f64>| x.map_or("n/a".to_string(), |v| v.to_string());
+    format!(
+        "{} · {} · {}",
+        p.dgn,
+        f(p.monolithic_dynamic),
+        f(p.monolithic_fixed)
+    )
+}
+
 /// Writes one table as Markdown to `path`; returns its cells as `tables.csv` rows.
 fn write_table(
     path: &Path,
     title: &str,
     sections: &[Section],
     cells: &[Cell],
-    args: &SuiteArgs,
+    args: &SuiteSpec,
 ) -> Result<Vec<String>> {
     let table = path
         .file_stem()
@@ -326,7 +430,7 @@ fn write_table(
     let mut rows_csv = Vec::new();
     let mut md = format!(
         "# {title}\n\nGenerated by `limbs suite --models {} --out {}` ({} episodes x {} steps per cell, {} actions, evaluation seed {}).\n\
-         Each cell: normalised score (limb lengths: stand-up = mean top height per step, locomotion = distance) as mean ± std over seeds \
+         The last column: the paper's raw scores (its own units, not comparable to ours; compare the percentages). Each cell: normalised score (limb lengths: stand-up = mean top height per step, locomotion = distance) as mean ± std over seeds \
          of the per-seed mean over episodes (with one seed: ± std over its episodes; with several, the std over episodes follows, pooled over seeds), the raw score in brackets, and the percentage of the training-environment score retained (only where that score is positive). \
          `n/a`: a monolithic policy cannot take another limb count; `-`: no model. The same cells: `tables.csv`.\n",
         args.models,
@@ -337,9 +441,9 @@ fn write_table(
         args.seed
     );
     for sec in sections {
-        let methods: Vec<&str> = METHODS
-            .iter()
-            .copied()
+        let methods: Vec<&str> = Method::ALL
+            .map(Method::name)
+            .into_iter()
             .filter(|m| cells.iter().any(|c| c.task == sec.task && c.method == *m))
             .collect();
         md.push_str(&format!("\n## {}\n\n| environment |", sec.title));
@@ -349,7 +453,8 @@ fn write_table(
             for m in &methods {
                 md.push_str(&format!(" {m} |"));
             }
-            md.push_str(&format!("\n|---|{}\n", "---|".repeat(methods.len())));
+            md.push_str(" the paper: DGN · monolithic dynamic · fixed (raw) |");
+            md.push_str(&format!("\n|---|{}\n", "---|".repeat(methods.len() + 1)));
         }
         let cell_of = |m: &str, scen: &str| -> Vec<&Cell> {
             cells
@@ -406,21 +511,64 @@ fn write_table(
                 };
                 md.push_str(&format!(" {text} |"));
             }
+            if !methods.is_empty() {
+                md.push_str(&format!(" {} |", paper_cell(scen)));
+            }
             md.push('\n');
         }
     }
-    std::fs::write(path, md).with_context(|| format!("writing {}", path.display()))?;
+    std::fs::write(path, md).map_err(|e| io_err(path, e))?;
     Ok(rows_csv)
 }
 
-/// Runs the suite.
-pub fn run(args: &SuiteArgs) -> Result<()> {
-    if args.episodes == 0 || args.steps == 0 || args.jobs == 0 {
-        anyhow::bail!("--episodes, --steps and --jobs must be at least 1");
+/// Every evaluation of a suite run: the table cells and the limb sweep's.
+#[derive(Debug, Clone)]
+pub struct SuiteResults {
+    /// The (model, scenario) pairs of Tables 1 and 2, sorted by task, method, seed, scenario.
+    pub cells: Vec<Cell>,
+    /// The limb sweep's pairs (each with `limbs` set), in the same order.
+    pub sweep: Vec<Cell>,
+}
+
+/// The files a suite run wrote, for the caller to announce.
+#[derive(Debug, Clone, Default)]
+pub struct Written {
+    /// Panels of `assembly-sizes-test` (0: not written).
+    pub assembly_panels: usize,
+    /// Whether `limb-sweep.*` was written.
+    pub limb_sweep: bool,
+}
+
+/// Checks the options and that `out` can be written, before any evaluation runs.
+fn check(args: &SuiteSpec) -> Result<()> {
+    for (field, v) in [
+        ("episodes", args.episodes),
+        ("steps", args.steps),
+        ("jobs", args.jobs),
+    ] {
+        if v == 0 {
+            return Err(ReportError::InvalidOption {
+                field: field.into(),
+                value: "0".into(),
+                expected: "an integer >= 1".into(),
+            });
+        }
     }
+    // A folder that cannot be written fails now, not after every evaluation has run.
+    let out = Path::new(&args.out);
+    let probe = out.join(".limbs-suite-probe");
+    std::fs::create_dir_all(out)
+        .and_then(|()| std::fs::write(&probe, b""))
+        .and_then(|()| std::fs::remove_file(&probe))
+        .map_err(|e| io_err(out, e))?;
+    Ok(())
+}
+
+/// Every distinct (task, method, seed, scenario, limbs) job of both tables and the sweep.
+type Key = (String, String, String, String, Option<usize>);
+
+fn jobs_of(args: &SuiteSpec) -> Result<BTreeMap<Key, PathBuf>> {
     let root = Path::new(&args.models);
-    // Every distinct (task, model, scenario) pair of both tables, then the limb sweep.
-    type Key = (String, String, String, String, Option<usize>);
     let mut jobs: BTreeMap<Key, PathBuf> = BTreeMap::new();
     for sec in TABLE1.iter().chain(TABLE2) {
         for (method, seed, dir) in models_of(root, sec.task) {
@@ -436,7 +584,8 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
                     dir.clone(),
                 );
             }
-            if method.starts_with("dgn") {
+            let modular = method.parse::<Method>().is_ok_and(Method::is_modular);
+            if modular {
                 for k in 1..=args.limb_sweep {
                     jobs.insert(
                         (
@@ -453,25 +602,38 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         }
     }
     if jobs.is_empty() {
-        anyhow::bail!(
-            "no models under {} (expected <task>/<method>/seed<k>/)",
-            root.display()
-        );
+        return Err(ReportError::Models {
+            root: root.display().to_string(),
+            message: "no models under it (expected <task>/<method>/seed<k>/)".into(),
+        });
     }
-    let bar = ProgressBar::new(jobs.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
-            .expect("template"),
-    );
+    Ok(jobs)
+}
+
+/// The number of evaluations [`evaluate_all`] will run for `args`.
+pub fn count_jobs(args: &SuiteSpec) -> Result<usize> {
+    check(args)?;
+    Ok(jobs_of(args)?.len())
+}
+
+/// Evaluates every (model, scenario) pair of both tables and the limb sweep, `args.jobs` at
+/// once; `progress` is called after each with a label of the pair just done.
+pub fn evaluate_all(args: &SuiteSpec, progress: &(dyn Fn(&str) + Sync)) -> Result<SuiteResults> {
+    check(args)?;
+    let list: Vec<_> = jobs_of(args)?.into_iter().collect();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs)
-        .build()?;
+        .build()
+        .map_err(|e| ReportError::InvalidOption {
+            field: "jobs".into(),
+            value: args.jobs.to_string(),
+            expected: format!("a thread count the OS grants ({e})"),
+        })?;
     let done = Mutex::new(Vec::new());
-    let list: Vec<_> = jobs.into_iter().collect();
     pool.install(|| {
         list.par_iter()
             .try_for_each(|((task, method, seed, scen, limbs), dir)| -> Result<()> {
-                let (r, note) = evaluate_pair(dir, scen, *limbs, args)?;
+                let (r, note) = evaluate_pair(dir, method, scen, *limbs, args)?;
                 let cell = Cell {
                     task: task.clone(),
                     method: method.clone(),
@@ -484,14 +646,12 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
                     limbs_by_assembly_size: r.map(|x| x.limbs_by_assembly_size),
                     note,
                 };
-                bar.set_message(format!("{task}/{method}/{seed} on {scen}"));
-                bar.inc(1);
-                done.lock().unwrap().push(cell);
+                progress(&format!("{task}/{method}/{seed} on {scen}"));
+                done.lock().expect("no panic while holding it").push(cell);
                 Ok(())
             })
     })?;
-    bar.finish_and_clear();
-    let mut all = done.into_inner().unwrap();
+    let mut all = done.into_inner().expect("no panic while holding it");
     all.sort_by(|a, b| {
         (&a.task, &a.method, &a.seed, &a.scenario, a.limbs).cmp(&(
             &b.task,
@@ -502,14 +662,22 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         ))
     });
     let (sweep, cells): (Vec<Cell>, Vec<Cell>) = all.into_iter().partition(|c| c.limbs.is_some());
+    Ok(SuiteResults { cells, sweep })
+}
+
+/// Writes the tables (`table1.md`, `table2.md`, `tables.csv`), every cell
+/// (`results.csv`, `results.json`), the morphology at test and the limb sweep under
+/// `args.out`.
+pub fn write_all(args: &SuiteSpec, results: &SuiteResults) -> Result<Written> {
+    let SuiteResults { cells, sweep } = results;
     let out = Path::new(&args.out);
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| io_err(out, e))?;
     let mut tables_csv = String::from(TABLES_CSV_HEADER);
     for row in write_table(
         &out.join("table1.md"),
         "Table 1: zero-shot generalisation to the number of limbs",
         TABLE1,
-        &cells,
+        cells,
         args,
     )?
     .into_iter()
@@ -517,14 +685,18 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         &out.join("table2.md"),
         "Table 2: zero-shot generalisation to novel environments",
         TABLE2,
-        &cells,
+        cells,
         args,
     )?) {
         tables_csv.push_str(&row);
     }
-    std::fs::write(out.join("tables.csv"), tables_csv)?;
+    let write = |name: &str, text: String| -> Result<()> {
+        let path = out.join(name);
+        std::fs::write(&path, text).map_err(|e| io_err(&path, e))
+    };
+    write("tables.csv", tables_csv)?;
     let mut csv = String::from("task,method,seed,scenario,normalized_mean,normalized_std,raw_mean,raw_std,mean_assembly_size,note\n");
-    for c in &cells {
+    for c in cells {
         let f = csv_number;
         csv.push_str(&format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
@@ -540,34 +712,49 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
             c.note.clone().unwrap_or_default()
         ));
     }
-    std::fs::write(out.join("results.csv"), csv)?;
+    write("results.csv", csv)?;
     let json = serde_json::json!({
         "episodes": args.episodes, "steps": args.steps, "seed": args.seed,
         "actions": if args.sampled { "sampled" } else { "deterministic" },
         "cells": cells,
     });
-    std::fs::write(
-        out.join("results.json"),
-        serde_json::to_string_pretty(&json)?,
+    write(
+        "results.json",
+        serde_json::to_string_pretty(&json).expect("serialisable"),
     )?;
-    println!(
-        "{} evaluations -> {}/table1.md, table2.md, tables.csv, results.csv, results.json",
-        cells.len(),
-        args.out
-    );
-    if figures::assembly_sizes_at_test(out, &cells)? > 0 {
-        println!(
-            "morphology at test -> {}/assembly-sizes-test.{{csv,png,svg}}",
-            args.out
-        );
-    }
+    let assembly_panels = figures::assembly_sizes_at_test(out, cells)?;
     if !sweep.is_empty() {
-        figures::limb_sweep(out, &sweep, args)?;
-        println!(
-            "{} evaluations -> {}/limb-sweep.{{md,csv,png,svg}}",
-            sweep.len(),
-            args.out
+        figures::limb_sweep(out, sweep, args)?;
+    }
+    Ok(Written {
+        assembly_panels,
+        limb_sweep: !sweep.is_empty(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_row_of_both_tables_has_the_papers_numbers_and_no_more() {
+        let rows: Vec<&str> = TABLE1
+            .iter()
+            .chain(TABLE2)
+            .flat_map(|s| std::iter::once(s.training.1).chain(s.zero_shot.iter().map(|z| z.1)))
+            .collect();
+        for r in &rows {
+            assert!(paper_row(r).is_some(), "no paper row for {r}");
+            limbs_sim::scenario::load(r).expect("a shipped scenario");
+        }
+        for p in PAPER {
+            assert!(rows.contains(&p.scenario), "{} is in no table", p.scenario);
+        }
+        // Spot checks against the paper: Table 1's stand-up DGN and Table 2's gaps row.
+        assert_eq!(paper_row("standup").unwrap().dgn, 17518.0);
+        assert_eq!(
+            paper_row("locomotion-gaps").unwrap().monolithic_fixed,
+            Some(2.09)
         );
     }
-    Ok(())
 }

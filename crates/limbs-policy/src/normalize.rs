@@ -1,7 +1,10 @@
-//! Running statistics: per-component observation normalisation (shared by all limbs) and
-//! return-based reward scaling, both as in OpenAI baselines' `VecNormalize`.
+//! Observation normalisation, shared by all limbs, as in OpenAI baselines' `VecNormalize`:
+//! running per-component statistics, and the clipped standardisation an agent acts on.
 
 use serde::{Deserialize, Serialize};
+
+/// Clip of normalised observations (in standard deviations).
+pub const OBS_CLIP: f32 = 10.0;
 
 /// Running mean and variance (Chan et al. parallel update), in f64.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -71,45 +74,6 @@ impl RunningMeanStd {
         for row in batch.chunks_exact(dim) {
             for k in 0..dim {
                 out.push(((row[k] - mean[k]) * inv[k]).clamp(-clip, clip));
-            }
-        }
-    }
-}
-
-/// Divides rewards by the running standard deviation of a discounted return, per limb.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RewardScaler {
-    /// Statistics of the discounted return.
-    pub rms: RunningMeanStd,
-    /// Discounted return so far, per limb row.
-    pub ret: Vec<f64>,
-    /// Discount.
-    pub gamma: f64,
-}
-
-impl RewardScaler {
-    /// A scaler for `rows` parallel reward streams.
-    pub fn new(rows: usize, gamma: f64) -> Self {
-        Self {
-            rms: RunningMeanStd::new(1),
-            ret: vec![0.0; rows],
-            gamma,
-        }
-    }
-
-    /// Scales `rewards` in place (clip ±10), updating the statistics; `done[row]` restarts a stream.
-    pub fn scale(&mut self, rewards: &mut [f32], done: &[bool]) {
-        let mut rets = Vec::with_capacity(rewards.len());
-        for (k, r) in rewards.iter().enumerate() {
-            self.ret[k] = self.ret[k] * self.gamma + *r as f64;
-            rets.push(self.ret[k] as f32);
-        }
-        self.rms.update(&rets);
-        let inv = 1.0 / (self.rms.var[0] + 1e-8).sqrt();
-        for (k, r) in rewards.iter_mut().enumerate() {
-            *r = ((*r as f64 * inv) as f32).clamp(-10.0, 10.0);
-            if done[k] {
-                self.ret[k] = 0.0;
             }
         }
     }

@@ -4,10 +4,11 @@
 
 use std::path::Path;
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::{io_err, TrainError};
+use crate::{io_err, plot_err, ReportError};
 
 /// One line of a [`LinePanel`]: `(x, y, error half-width)` points, joined in order.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,10 +50,70 @@ pub struct StackedPanel {
     pub rows: Vec<(f64, Vec<f64>)>,
 }
 
-fn plot_err(e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io {
-        path: "figure".into(),
-        message: e.to_string(),
+static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
+
+/// Registers the bundled DejaVu Sans as the `sans-serif` font (idempotent).
+pub fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// A chart with the project's layout (caption, margins, label areas) on `area`.
+pub(crate) fn chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    caption_size: u32,
+    x: std::ops::Range<f64>,
+    y: std::ops::Range<f64>,
+) -> Result<Chart<'a, DB>, ReportError>
+where
+    DB::ErrorType: 'static,
+{
+    ChartBuilder::on(area)
+        .caption(caption, ("sans-serif", caption_size))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(56)
+        .build_cartesian_2d(x, y)
+        .map_err(plot_err)
+}
+
+/// A chart of [`chart`]: f64 axes.
+pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// Draws the series labels of `chart` in a boxed legend at `position` (`opacity` of its
+/// white background).
+pub(crate) fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut Chart<'a, DB>,
+    position: SeriesLabelPosition,
+    opacity: f64,
+) -> Result<(), ReportError>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(opacity))
+        .border_style(BLACK)
+        .position(position)
+        .draw()
+        .map_err(plot_err)
+}
+
+/// Colour of a method, stable across figures.
+pub fn method_color(method: &str) -> RGBColor {
+    // By name, so that a folder that is no method still gets a colour.
+    match method {
+        "dgn" => RGBColor(214, 39, 40),
+        "dgn-nomsg" => RGBColor(255, 127, 14),
+        "dgn-static" => RGBColor(148, 103, 189),
+        "dgn-topdown" => RGBColor(140, 86, 75),
+        "dgn-both" => RGBColor(227, 119, 194),
+        "monolithic-dynamic" => RGBColor(31, 119, 180),
+        "monolithic-fixed" => RGBColor(44, 160, 44),
+        _ => RGBColor(90, 90, 90),
     }
 }
 
@@ -88,7 +149,7 @@ pub fn write_line_panels(
     stem: &Path,
     panels: &[LinePanel],
     panel_size: (u32, u32),
-) -> Result<(), TrainError> {
+) -> Result<(), ReportError> {
     write_figure(stem, panels, panel_size)
 }
 
@@ -97,22 +158,28 @@ pub fn write_stacked_panels(
     stem: &Path,
     panels: &[StackedPanel],
     panel_size: (u32, u32),
-) -> Result<(), TrainError> {
+) -> Result<(), ReportError> {
     write_figure(stem, panels, panel_size)
 }
 
 /// One panel that can be drawn on any plotters backend.
-trait Panel {
-    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+pub(crate) trait Panel {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), ReportError>
     where
         DB::ErrorType: 'static;
 }
 
-fn write_figure<P: Panel>(stem: &Path, panels: &[P], (w, h): (u32, u32)) -> Result<(), TrainError> {
+/// Writes `<stem>.png` and `<stem>.svg` with `panels` side by side (`(w, h)` pixels each),
+/// on a white background, creating `stem`'s folder.
+pub(crate) fn write_figure<P: Panel>(
+    stem: &Path,
+    panels: &[P],
+    (w, h): (u32, u32),
+) -> Result<(), ReportError> {
     if let Some(dir) = stem.parent() {
         std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
     }
-    crate::plot::register_font();
+    crate::figures::register_font();
     let size = (w * panels.len().max(1) as u32, h);
     let png = stem.with_extension("png");
     draw_row(BitMapBackend::new(&png, size).into_drawing_area(), panels)?;
@@ -124,7 +191,7 @@ fn write_figure<P: Panel>(stem: &Path, panels: &[P], (w, h): (u32, u32)) -> Resu
 fn draw_row<DB: DrawingBackend, P: Panel>(
     root: DrawingArea<DB, Shift>,
     panels: &[P],
-) -> Result<(), TrainError>
+) -> Result<(), ReportError>
 where
     DB::ErrorType: 'static,
 {
@@ -138,7 +205,7 @@ where
 }
 
 impl Panel for LinePanel {
-    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), ReportError>
     where
         DB::ErrorType: 'static,
     {
@@ -153,13 +220,7 @@ impl Panel for LinePanel {
         };
         let y_max = pts().map(|q| q.1 + q.2).fold(0.1f64, f64::max) * 1.1;
         let y_min = pts().map(|q| q.1 - q.2).fold(0.0f64, f64::min);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x_min..x_max, y_min..y_max)
-            .map_err(plot_err)?;
+        let mut chart = chart(area, &p.title, 20, x_min..x_max, y_min..y_max)?;
         let whole = |x: &f64| (x - x.round()).abs() < 1e-9;
         chart
             .configure_mesh()
@@ -207,32 +268,20 @@ impl Panel for LinePanel {
                     .map_err(plot_err)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 0.85)?;
         Ok(())
     }
 }
 
 impl Panel for StackedPanel {
-    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), TrainError>
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), ReportError>
     where
         DB::ErrorType: 'static,
     {
         let p = self;
         let x_max = p.rows.last().map(|r| r.0).unwrap_or(1.0).max(1.0);
         let x_min = p.rows.first().map(|r| r.0).unwrap_or(0.0).min(x_max - 1.0);
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(56)
-            .build_cartesian_2d(x_min..x_max, 0.0..1.0)
-            .map_err(plot_err)?;
+        let mut chart = chart(area, &p.title, 20, x_min..x_max, 0.0..1.0)?;
         chart
             .configure_mesh()
             .x_desc(p.x_desc.as_str())
@@ -272,13 +321,7 @@ impl Panel for StackedPanel {
                 });
             below = above;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, 0.85)?;
         Ok(())
     }
 }

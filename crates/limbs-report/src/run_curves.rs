@@ -2,38 +2,38 @@
 
 use std::path::Path;
 
+use limbs_train::metrics::{read_jsonl, EvalRow, UpdateRow};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::metrics::{EvalRow, UpdateRow};
-use crate::TrainError;
+use crate::figures::{chart, legend, write_figure, Panel};
+use crate::{plot_err, ReportError};
 
-static FONT: &[u8] = include_bytes!("../../../assets/fonts/DejaVuSans.ttf");
-
-/// Registers the bundled DejaVu Sans as the `sans-serif` font (idempotent).
-pub fn register_font() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
-    });
+/// The one panel of a run's curves.
+struct RunPanel<'a> {
+    title: &'a str,
+    updates: &'a [UpdateRow],
+    evals: &'a [EvalRow],
 }
 
-fn plot_err(e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io {
-        path: "curves".into(),
-        message: e.to_string(),
+impl Panel for RunPanel<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), ReportError>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(area, self.title, self.updates, self.evals)
     }
 }
 
 fn draw<DB: DrawingBackend>(
-    root: DrawingArea<DB, plotters::coord::Shift>,
+    root: &DrawingArea<DB, Shift>,
     title: &str,
     updates: &[UpdateRow],
     evals: &[EvalRow],
-) -> Result<(), TrainError>
+) -> Result<(), ReportError>
 where
     DB::ErrorType: 'static,
 {
-    root.fill(&WHITE).map_err(plot_err)?;
     let train: Vec<(f64, f64)> = updates
         .iter()
         .filter_map(|r| {
@@ -61,13 +61,7 @@ where
         .map(|p| p.1)
         .chain(eval.iter().map(|p| p.1 - p.2))
         .fold(0.0f64, f64::min);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(56)
-        .build_cartesian_2d(0.0..x_max, y_min..y_max)
-        .map_err(plot_err)?;
+    let mut chart = chart(root, title, 22, 0.0..x_max, y_min..y_max)?;
     chart
         .configure_mesh()
         .x_desc("env steps")
@@ -97,38 +91,29 @@ where
             .label("evaluation (mean ± std)")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(plot_err)?;
-    root.present().map_err(plot_err)?;
+    legend(&mut chart, SeriesLabelPosition::UpperLeft, 0.8)?;
     Ok(())
 }
 
-/// Writes `<dir>/curves.png` and `<dir>/curves.svg`.
+/// Writes `<dir>/curves.png` and `<dir>/curves.svg` from the rows given.
 pub fn curves(
     dir: &Path,
     title: &str,
     updates: &[UpdateRow],
     evals: &[EvalRow],
-) -> Result<(), TrainError> {
-    register_font();
-    let png = dir.join("curves.png");
-    draw(
-        BitMapBackend::new(&png, (900, 540)).into_drawing_area(),
+) -> Result<(), ReportError> {
+    let panel = RunPanel {
         title,
         updates,
         evals,
-    )?;
-    let svg = dir.join("curves.svg");
-    draw(
-        SVGBackend::new(&svg, (900, 540)).into_drawing_area(),
-        title,
-        updates,
-        evals,
-    )?;
-    Ok(())
+    };
+    write_figure(&dir.join("curves"), &[panel], (900, 540))
+}
+
+/// Draws a run folder's `curves.{png,svg}` from its `metrics.jsonl` and `eval.jsonl`,
+/// titled `title`.
+pub fn run_folder_curves(dir: &Path, title: &str) -> Result<(), ReportError> {
+    let updates: Vec<UpdateRow> = read_jsonl(&dir.join("metrics.jsonl"))?;
+    let evals: Vec<EvalRow> = read_jsonl(&dir.join("eval.jsonl"))?;
+    curves(dir, title, &updates, &evals)
 }

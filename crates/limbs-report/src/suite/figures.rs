@@ -4,13 +4,12 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use anyhow::{Context, Result};
-use limbs_train::appendix::{plural, DYNAMIC_METHODS};
-use limbs_train::compare::method_color;
-use limbs_train::evaluate::mean_std;
-use limbs_train::figures::{write_line_panels, LinePanel, Series};
+use limbs_sim::evaluation::mean_std;
 
-use super::{Cell, SuiteArgs, TABLE1};
+use super::{Cell, Result, SuiteSpec, TABLE1};
+use crate::appendix::{dynamic_methods, plural};
+use crate::figures::{method_color, write_line_panels, LinePanel, Series};
+use crate::io_err;
 
 /// Mean over cells and spread (std over cells; with one cell, `single`).
 fn pooled(values: &[f64], single: f64) -> (f64, f64) {
@@ -26,7 +25,7 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
     let mut csv = String::from("task,method,seeds,size,fraction,spread\n");
     for sec in TABLE1 {
         let mut series = Vec::new();
-        for method in DYNAMIC_METHODS {
+        for method in dynamic_methods() {
             let dists: Vec<&Vec<f64>> = cells
                 .iter()
                 .filter(|c| c.task == sec.task && c.method == method)
@@ -75,7 +74,7 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
     if !panels.is_empty() {
         write_line_panels(&out.join("assembly-sizes-test"), &panels, (520, 400))?;
         let path = out.join("assembly-sizes-test.csv");
-        std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
     }
     Ok(panels.len())
 }
@@ -83,7 +82,7 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
 /// Writes `limb-sweep.{md,csv,png,svg}`: per task and modular method, the normalised score on
 /// the training scenario with 1 to `--limb-sweep` limbs (mean over seeds; spread: std over
 /// seeds, with one seed its std over episodes).
-pub fn limb_sweep(out: &Path, sweep: &[Cell], args: &SuiteArgs) -> Result<()> {
+pub fn limb_sweep(out: &Path, sweep: &[Cell], args: &SuiteSpec) -> Result<()> {
     // (task, method) -> limbs -> (normalised means, raw means, single-seed std)
     type PerLimbs = BTreeMap<usize, (Vec<f64>, Vec<f64>, f64)>;
     let mut by: BTreeMap<(String, String), PerLimbs> = BTreeMap::new();
@@ -165,7 +164,7 @@ pub fn limb_sweep(out: &Path, sweep: &[Cell], args: &SuiteArgs) -> Result<()> {
     write_line_panels(&out.join("limb-sweep"), &panels, (520, 400))?;
     for (name, text) in [("limb-sweep.md", md), ("limb-sweep.csv", csv)] {
         let path = out.join(name);
-        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
     }
     Ok(())
 }

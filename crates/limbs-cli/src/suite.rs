@@ -1,0 +1,85 @@
+//! `limbs suite`: the options of `limbs_report::suite`, a progress bar, and what it wrote.
+
+use anyhow::Result;
+use indicatif::{ProgressBar, ProgressStyle};
+use limbs_report::suite::{self, SuiteSpec};
+
+/// Options of `limbs suite`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SuiteArgs {
+    /// Root of the models tree (`<task>/<method>/seed<k>/`).
+    #[arg(long, default_value = "models")]
+    models: String,
+    /// Output folder for table1.md, table2.md, results.csv and results.json.
+    #[arg(long, default_value = "results")]
+    out: String,
+    /// Episodes per (model, scenario) pair.
+    #[arg(long, default_value_t = 50)]
+    episodes: usize,
+    /// Steps per episode (the paper's test length).
+    #[arg(long, default_value_t = 1200)]
+    steps: usize,
+    /// Seed of every evaluation batch (arena k of a batch: its own stream).
+    #[arg(long, default_value_t = 1000)]
+    seed: u64,
+    /// Sample actions instead of acting with the mean torques and thresholded link
+    /// decisions (the default, as in the PPO code the paper built on).
+    #[arg(long)]
+    sampled: bool,
+    /// Evaluations run at once (each is a batch of `episodes` arenas).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
+    #[arg(long, default_value_t = 12)]
+    limb_sweep: usize,
+}
+
+impl From<&SuiteArgs> for SuiteSpec {
+    fn from(a: &SuiteArgs) -> Self {
+        SuiteSpec {
+            models: a.models.clone(),
+            out: a.out.clone(),
+            episodes: a.episodes,
+            steps: a.steps,
+            seed: a.seed,
+            sampled: a.sampled,
+            jobs: a.jobs,
+            limb_sweep: a.limb_sweep,
+        }
+    }
+}
+
+/// Runs `limbs suite`.
+pub fn run(args: &SuiteArgs) -> Result<()> {
+    let spec = SuiteSpec::from(args);
+    let bar = ProgressBar::new(suite::count_jobs(&spec)? as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
+            .expect("template"),
+    );
+    let results = suite::evaluate_all(&spec, &|label| {
+        bar.set_message(label.to_string());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let written = suite::write_all(&spec, &results)?;
+    println!(
+        "{} evaluations -> {}/table1.md, table2.md, tables.csv, results.csv, results.json",
+        results.cells.len(),
+        args.out
+    );
+    if written.assembly_panels > 0 {
+        println!(
+            "morphology at test -> {}/assembly-sizes-test.{{csv,png,svg}}",
+            args.out
+        );
+    }
+    if written.limb_sweep {
+        println!(
+            "{} evaluations -> {}/limb-sweep.{{md,csv,png,svg}}",
+            results.sweep.len(),
+            args.out
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,237 @@
+//! Acting: a trained (or training) policy with its observation normaliser and action
+//! distribution behind one call, [`Agent::act_rows`] — CleanRL's `get_action_and_value`.
+//!
+//! Training rollouts, evaluation, recording, the evaluation suite and the Python package all
+//! act through an [`Agent`]; it is a [`Controller`], so everything that runs a hand-written
+//! controller runs a trained one the same way.
+//!
+//! Rows are limbs: row `e·N + i` is limb i of environment e, observations are raw (the
+//! arena's units, [`OBS_DIM`] per row) and parent arrays are environment-local (−1: root).
+
+use burn::prelude::*;
+use limbs_sim::controllers::Controller;
+use limbs_sim::{Env, LimbAction, OBS_DIM};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::dist::{sample, Sample};
+use crate::model::VALUE;
+use crate::normalize::{RunningMeanStd, OBS_CLIP};
+use crate::{LevelPlan, Policy, OUT_DIM};
+
+/// How an agent turns the action distribution into actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionMode {
+    /// Sample torques and link / unlink decisions (as in training).
+    Sampled,
+    /// Mean torques; link / unlink when their probability exceeds 0.5 (the suite's default).
+    Deterministic,
+}
+
+/// Salt mixing an evaluation's or recording's seed into the agent's sampling stream, so that
+/// the actions' randomness is independent of the arenas' own streams.
+const ACTION_STREAM_SALT: u64 = 0xE7A1;
+
+/// A policy acting on raw observations: normalise, pass messages along the assembly
+/// graph, sample.
+pub struct Agent {
+    policy: Policy,
+    obs_rms: RunningMeanStd,
+    log_std: [f32; 3],
+    mode: ActionMode,
+    rng: ChaCha8Rng,
+    device: Device,
+    normed: Vec<f32>,
+    samples: Vec<Sample>,
+    parents: Vec<i32>,
+    obs: Vec<f32>,
+}
+
+impl Agent {
+    /// An agent acting with `policy` (on the CPU inference device) on observations
+    /// normalised by `obs_rms`; its sampling stream starts from seed 0 until
+    /// [`Controller::reset`] or [`Agent::set_rng`].
+    pub fn new(policy: Policy, obs_rms: RunningMeanStd, mode: ActionMode) -> Self {
+        let log_std = log_std_of(&policy);
+        Self {
+            policy,
+            obs_rms,
+            log_std,
+            mode,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            device: crate::cpu(),
+            normed: Vec::new(),
+            samples: Vec::new(),
+            parents: Vec::new(),
+            obs: Vec::new(),
+        }
+    }
+
+    /// The policy it acts with.
+    pub fn policy(&self) -> &Policy {
+        &self.policy
+    }
+
+    /// Replaces the policy (a training run's weights after an update).
+    pub fn set_policy(&mut self, policy: Policy) {
+        self.log_std = log_std_of(&policy);
+        self.policy = policy;
+    }
+
+    /// The observation statistics.
+    pub fn obs_rms(&self) -> &RunningMeanStd {
+        &self.obs_rms
+    }
+
+    /// Folds a batch of raw observations (`rows × OBS_DIM`) into the statistics (training).
+    pub fn observe(&mut self, raw_obs: &[f32]) {
+        self.obs_rms.update(raw_obs);
+    }
+
+    /// The action mode.
+    pub fn mode(&self) -> ActionMode {
+        self.mode
+    }
+
+    /// The sampling stream.
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    /// Replaces the sampling stream (a training run's, or a resumed one).
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
+    /// The limb count the policy is restricted to: `Some(n)` for a monolithic policy.
+    pub fn required_limbs(&self) -> Option<usize> {
+        (self.policy.num_limbs() != 0).then_some(self.policy.num_limbs())
+    }
+
+    /// The raw network outputs (`rows × OUT_DIM`) on already normalised observations.
+    pub fn outputs(&self, normed: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
+        forward_rows(&self.policy, normed, parents, limbs, &self.device)
+    }
+
+    /// Acts on a batch: `raw_obs` is `rows × OBS_DIM`, `parents` env-local per row, `limbs`
+    /// per environment; fills `actions` (one per row) and returns the samples (actions with
+    /// their log-probabilities and values). The normalised observations stay readable in
+    /// [`Agent::normalized`] until the next call.
+    pub fn act_rows(
+        &mut self,
+        raw_obs: &[f32],
+        parents: &[i32],
+        limbs: usize,
+        actions: &mut [LimbAction],
+    ) -> &[Sample] {
+        self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut self.normed);
+        let out = forward_rows(&self.policy, &self.normed, parents, limbs, &self.device);
+        let deterministic = self.mode == ActionMode::Deterministic;
+        sample(
+            &out,
+            &self.log_std,
+            deterministic,
+            &mut self.rng,
+            &mut self.samples,
+        );
+        for (a, s) in actions.iter_mut().zip(&self.samples) {
+            *a = LimbAction {
+                torque: s.torque,
+                link: s.link,
+                unlink: s.unlink,
+            };
+        }
+        &self.samples
+    }
+
+    /// The normalised observations of the last [`Agent::act_rows`].
+    pub fn normalized(&self) -> &[f32] {
+        &self.normed
+    }
+
+    /// Value estimates (one per row) of raw observations, without acting or updating the
+    /// statistics.
+    pub fn values(&self, raw_obs: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
+        let mut normed = Vec::new();
+        self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut normed);
+        forward_rows(&self.policy, &normed, parents, limbs, &self.device)
+            .chunks_exact(OUT_DIM)
+            .map(|row| row[VALUE])
+            .collect()
+    }
+}
+
+impl Controller for Agent {
+    fn reset(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed ^ ACTION_STREAM_SALT);
+    }
+
+    fn required_limbs(&self) -> Option<usize> {
+        Agent::required_limbs(self)
+    }
+
+    fn act(&mut self, env: &Env, actions: &mut [LimbAction]) {
+        let (obs, parents) = (env.observations(), env.graph().parents());
+        self.act_rows(obs, parents, env.num_limbs(), actions);
+    }
+
+    fn act_batch(&mut self, envs: &[Env], actions: &mut [LimbAction]) {
+        let Some(first) = envs.first() else {
+            return;
+        };
+        let n = first.num_limbs();
+        let (mut obs, mut parents) = (
+            std::mem::take(&mut self.obs),
+            std::mem::take(&mut self.parents),
+        );
+        obs.clear();
+        parents.clear();
+        for env in envs {
+            obs.extend_from_slice(env.observations());
+            parents.extend_from_slice(env.graph().parents());
+        }
+        self.act_rows(&obs, &parents, n, actions);
+        (self.obs, self.parents) = (obs, parents);
+    }
+}
+
+/// Evaluates `policy` on normalised observations of whole environments (`rows × OBS_DIM`)
+/// with env-local parent arrays of `limbs` each; returns `rows × OUT_DIM`.
+fn forward_rows(
+    policy: &Policy,
+    obs: &[f32],
+    parents: &[i32],
+    limbs: usize,
+    device: &Device,
+) -> Vec<f32> {
+    let rows = parents.len();
+    let global: Vec<i32> = parents
+        .iter()
+        .enumerate()
+        .map(|(r, &p)| {
+            if p < 0 {
+                -1
+            } else {
+                (r / limbs * limbs) as i32 + p
+            }
+        })
+        .collect();
+    let plan = LevelPlan::from_parents(&global).to_device(device);
+    let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, OBS_DIM]), device);
+    policy
+        .forward(x, &plan)
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32 outputs")
+}
+
+/// The torque log-std of a policy, on the CPU.
+fn log_std_of(policy: &Policy) -> [f32; 3] {
+    let v = policy
+        .log_std
+        .val()
+        .into_data()
+        .try_to_vec::<f32>()
+        .expect("f32");
+    [v[0], v[1], v[2]]
+}

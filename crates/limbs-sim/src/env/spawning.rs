@@ -1,0 +1,125 @@
+//! The reset's limb poses: scattered for `dynamic`, one straight chain for `chain`.
+
+use super::*;
+
+impl Env {
+    /// Spawn poses: random positions in the spawn square (side `spawn_spacing·sqrt(N)`,
+    /// clipped to the terrain's spawn band), random headings, lying horizontally just above
+    /// the ground, no two capsules closer than `2·radius + 0.05` m. For `chain`, one straight
+    /// line of limbs through the spawn centre with a random heading.
+    pub(super) fn spawn_placements(&mut self) -> Vec<(Vector, Rotation)> {
+        let n = self.cfg.episode.num_limbs;
+        let l = self.cfg.limb.clone();
+        let e = &self.cfg.episode;
+        let half = 0.5 * l.length;
+        let centre_x = self.cfg.terrain.spawn_x;
+        let band = (self.cfg.terrain.spawn_half_width() - half).max(0.0);
+        let lift = l.radius + e.spawn_clearance;
+        let ground_under = |t: &Terrain, c: [f32; 3], d: [f32; 3]| -> f32 {
+            (0..=8)
+                .map(|k| {
+                    let s = (k as f32 / 8.0 - 0.5) * l.length;
+                    t.height_at(c[0] + d[0] * s, c[1] + d[1] * s)
+                })
+                .fold(f32::MIN, f32::max)
+        };
+        if e.morphology == Morphology::Chain {
+            let yaw = self.rng.random::<f32>() * std::f32::consts::TAU;
+            let d = [yaw.cos(), yaw.sin(), 0.0];
+            let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
+            let total = n as f32 * l.length;
+            let mut out = Vec::with_capacity(n);
+            for k in 0..n {
+                let s = -0.5 * total + (k as f32 + 0.5) * l.length;
+                let c = [centre_x + d[0] * s, d[1] * s, 0.0];
+                out.push(c);
+            }
+            let z = out
+                .iter()
+                .map(|c| ground_under(&self.terrain, *c, d))
+                .fold(f32::MIN, f32::max)
+                + lift;
+            return out
+                .into_iter()
+                .map(|c| (Vector::new(c[0], c[1], z), q))
+                .collect();
+        }
+        let mut side = e.spawn_spacing * (n as f32).sqrt();
+        let min_gap = 2.0 * l.radius + 0.05;
+        let hs = l.half_segment();
+        let mut placed: Vec<([f32; 3], [f32; 3], [f32; 3])> = Vec::with_capacity(n);
+        let mut tries = 0;
+        while placed.len() < n {
+            tries += 1;
+            if tries % 500 == 0 {
+                side *= 1.1;
+            }
+            let x = centre_x + (self.rng.random::<f32>() - 0.5) * side;
+            let y = ((self.rng.random::<f32>() - 0.5) * side).clamp(-band, band);
+            let yaw = self.rng.random::<f32>() * std::f32::consts::TAU;
+            let d = [yaw.cos(), yaw.sin(), 0.0];
+            let a = [x - d[0] * hs, y - d[1] * hs, 0.0];
+            let b = [x + d[0] * hs, y + d[1] * hs, 0.0];
+            if placed
+                .iter()
+                .any(|(_, pa, pb)| segment_segment_distance(a, b, *pa, *pb) < min_gap)
+            {
+                continue;
+            }
+            placed.push(([x, y, yaw], a, b));
+        }
+        placed
+            .into_iter()
+            .map(|([x, y, yaw], _, _)| {
+                let d = [yaw.cos(), yaw.sin(), 0.0];
+                let z = ground_under(&self.terrain, [x, y, 0.0], d) + lift;
+                (
+                    Vector::new(x, y, z),
+                    Rotation::from_rotation_arc(Vector::Z, to_vec(d)),
+                )
+            })
+            .collect()
+    }
+
+    /// Moves limb `i` to `position` (m, world) with `orientation` (`[x, y, z, w]`, normalised
+    /// here) and `linear_velocity` (m/s), at rest otherwise, and refreshes sensors and
+    /// observations. For tests and hand-made set-ups; joints are not moved along.
+    pub fn place_limb(
+        &mut self,
+        i: usize,
+        position: [f32; 3],
+        orientation: [f32; 4],
+        linear_velocity: [f32; 3],
+    ) -> SimResult<()> {
+        if i >= self.bodies.len() {
+            return Err(SimError::invalid(
+                "limb index",
+                i,
+                &format!("an index in 0..{}", self.bodies.len()),
+            ));
+        }
+        let all_finite = position
+            .iter()
+            .chain(&orientation)
+            .chain(&linear_velocity)
+            .all(|v| v.is_finite());
+        let [x, y, z, w] = orientation;
+        let norm = (x * x + y * y + z * z + w * w).sqrt();
+        if !all_finite || norm < 1e-6 {
+            return Err(SimError::invalid(
+                "place_limb pose",
+                format!("{position:?} {orientation:?} {linear_velocity:?}"),
+                "finite numbers and a non-zero quaternion",
+            ));
+        }
+        let q = Rotation::from_xyzw(x / norm, y / norm, z / norm, w / norm);
+        let body = &mut self.world.bodies[self.bodies[i]];
+        body.set_position(rapier3d::math::Pose::from_parts(to_vec(position), q), true);
+        body.set_linvel(to_vec(linear_velocity), true);
+        body.set_angvel(Vector::ZERO, true);
+        self.read_states();
+        self.update_touches();
+        self.write_observations();
+        Ok(())
+    }
+}
