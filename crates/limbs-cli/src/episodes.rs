@@ -21,30 +21,34 @@ pub struct Actor<'a> {
     pub deterministic: bool,
 }
 
-/// A controller ready to act, the scenario it acts in and its label.
-struct Acting {
+/// A controller ready to act, the scenario it acts in and its label; built once per command
+/// and used by both `eval` and its `--record`.
+pub struct Acting {
     controller: Box<dyn Controller>,
     env: EnvConfig,
     label: String,
-    /// For a model: its method and the training overrides it brought (for `--out`).
-    model: Option<(String, Vec<String>)>,
+    /// What `--out` says of who acted: the model's path, method, training overrides and
+    /// action mode, or the hand-written policy's name.
+    provenance: serde_json::Map<String, serde_json::Value>,
 }
 
 impl Actor<'_> {
     /// Builds the controller and the scenario it acts in: for a model, the scenario as the
     /// model is tested on (its training overrides and body, then `--set`), announced on
     /// stderr; for a hand-written policy, the scenario with `--set`.
-    fn prepare(&self, args: &ScenarioArgs) -> Result<Acting> {
+    pub fn prepare(&self, args: &ScenarioArgs) -> Result<Acting> {
         let Some(model) = self.model else {
             let controller: Box<dyn Controller> = match self.policy {
                 PolicyName::Random => Box::new(RandomController::new(0)),
                 PolicyName::Scripted => Box::new(UprightController::default()),
             };
+            let mut provenance = serde_json::Map::new();
+            provenance.insert("policy".into(), self.policy.as_str().into());
             return Ok(Acting {
                 controller,
                 env: args.load()?,
                 label: self.policy.as_str().into(),
-                model: None,
+                provenance,
             });
         };
         let loaded = limbs_train::load_model(Path::new(model))?;
@@ -71,11 +75,16 @@ impl Actor<'_> {
         } else {
             ActionMode::Sampled
         };
+        let mut provenance = serde_json::Map::new();
+        provenance.insert("model".into(), model.into());
+        provenance.insert("method".into(), method.name().into());
+        provenance.insert("training_overrides".into(), training.into());
+        provenance.insert("deterministic".into(), self.deterministic.into());
         Ok(Acting {
             controller: Box::new(loaded.into_agent(mode)),
             env,
             label: format!("{method} ({model})"),
-            model: Some((method.name().into(), training)),
+            provenance,
         })
     }
 }
@@ -99,17 +108,16 @@ pub fn scenarios(show: Option<&str>) -> Result<()> {
 
 /// Records one episode (arena seed `seed`) of whoever acts.
 pub fn record(
-    actor: &Actor,
+    a: &mut Acting,
     args: &ScenarioArgs,
     seed: u64,
     steps: usize,
     out: &str,
     html: Option<&str>,
 ) -> Result<()> {
-    let mut a = actor.prepare(args)?;
     let rec = record_episode(
         a.controller.as_mut(),
-        a.env,
+        a.env.clone(),
         seed,
         steps,
         &args.scenario,
@@ -130,7 +138,7 @@ pub fn record(
 
 /// Evaluates whoever acts over `episodes` seeded episodes stepped together.
 pub fn eval(
-    actor: &Actor,
+    a: &mut Acting,
     args: &ScenarioArgs,
     episodes: usize,
     steps: usize,
@@ -140,7 +148,6 @@ pub fn eval(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
-    let mut a = actor.prepare(args)?;
     let spec = EvalSpec {
         episodes,
         steps,
@@ -169,17 +176,7 @@ pub fn eval(
             "scores": r.scores, "normalized_scores": r.normalized,
         });
         let fields = json.as_object_mut().expect("an object");
-        match (&a.model, actor.model) {
-            (Some((method, training)), Some(model)) => {
-                fields.insert("model".into(), model.into());
-                fields.insert("method".into(), method.as_str().into());
-                fields.insert("training_overrides".into(), training.clone().into());
-                fields.insert("deterministic".into(), actor.deterministic.into());
-            }
-            _ => {
-                fields.insert("policy".into(), actor.policy.as_str().into());
-            }
-        }
+        fields.extend(a.provenance.clone());
         std::fs::write(path, serde_json::to_string_pretty(&json)?)
             .with_context(|| format!("writing {path}"))?;
     }

@@ -178,7 +178,8 @@ fn run(cli: Cli) -> Result<()> {
                 policy,
                 deterministic: false,
             };
-            episodes::record(&actor, &scenario, seed, steps, &out, html.as_deref())
+            let mut acting = actor.prepare(&scenario)?;
+            episodes::record(&mut acting, &scenario, seed, steps, &out, html.as_deref())
         }
         Command::Train(args) => training::train(&args),
         Command::Eval {
@@ -204,9 +205,17 @@ fn run(cli: Cli) -> Result<()> {
                 policy,
                 deterministic,
             };
-            episodes::eval(&actor, &scenario, episodes, steps, seed, out.as_deref())?;
+            let mut acting = actor.prepare(&scenario)?;
+            episodes::eval(
+                &mut acting,
+                &scenario,
+                episodes,
+                steps,
+                seed,
+                out.as_deref(),
+            )?;
             match record {
-                Some(path) => episodes::record(&actor, &scenario, seed, steps, &path, None),
+                Some(path) => episodes::record(&mut acting, &scenario, seed, steps, &path, None),
                 None => Ok(()),
             }
         }

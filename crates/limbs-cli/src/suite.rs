@@ -52,12 +52,13 @@ impl From<&SuiteArgs> for SuiteSpec {
 /// Runs `limbs suite`.
 pub fn run(args: &SuiteArgs) -> Result<()> {
     let spec = SuiteSpec::from(args);
-    let bar = ProgressBar::new(suite::count_jobs(&spec)? as u64);
+    let plan = suite::SuitePlan::new(&spec)?;
+    let bar = ProgressBar::new(plan.len() as u64);
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
             .expect("template"),
     );
-    let results = suite::evaluate_all(&spec, &|label| {
+    let results = suite::evaluate_all(&spec, &plan, &|label| {
         bar.set_message(label.to_string());
         bar.inc(1);
     })?;

@@ -103,16 +103,6 @@ impl Agent {
         self.rng = rng;
     }
 
-    /// The limb count the policy is restricted to: `Some(n)` for a monolithic policy.
-    pub fn required_limbs(&self) -> Option<usize> {
-        (self.policy.num_limbs() != 0).then_some(self.policy.num_limbs())
-    }
-
-    /// The raw network outputs (`rows × OUT_DIM`) on already normalised observations.
-    pub fn outputs(&self, normed: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
-        forward_rows(&self.policy, normed, parents, limbs, &self.device)
-    }
-
     /// Acts on a batch: `raw_obs` is `rows × OBS_DIM`, `parents` env-local per row, `limbs`
     /// per environment; fills `actions` (one per row) and returns the samples (actions with
     /// their log-probabilities and values). The normalised observations stay readable in
@@ -167,7 +157,7 @@ impl Controller for Agent {
     }
 
     fn required_limbs(&self) -> Option<usize> {
-        Agent::required_limbs(self)
+        (self.policy.num_limbs() != 0).then_some(self.policy.num_limbs())
     }
 
     fn act(&mut self, env: &Env, actions: &mut [LimbAction]) {

@@ -190,10 +190,11 @@ impl Loaded {
         name: &str,
         extra: &[String],
     ) -> Result<limbs_sim::EnvConfig, TrainError> {
-        let cfg = &self.meta.config;
-        let mut env = limbs_sim::scenario::load(name)?.with_overrides(&cfg.env.overrides)?;
-        cfg.method.apply_body(&mut env);
-        Ok(env.with_overrides(extra)?)
+        Ok(self
+            .meta
+            .config
+            .scenario_config(name)?
+            .with_overrides(extra)?)
     }
 
     /// The model as an acting agent (its sampling stream set by `Controller::reset`).

@@ -412,10 +412,15 @@ impl TrainConfig {
         Ok(cfg)
     }
 
-    /// The arena this run trains in: the scenario, its overrides, then the method's body.
+    /// The arena this run trains in: its scenario as [`TrainConfig::scenario_config`] builds it.
     pub fn env_config(&self) -> Result<EnvConfig, TrainError> {
-        let mut env =
-            limbs_sim::scenario::load(&self.env.scenario)?.with_overrides(&self.env.overrides)?;
+        self.scenario_config(&self.env.scenario)
+    }
+
+    /// Scenario `name` (shipped name or TOML path) as this run's limbs meet it: the run's
+    /// scenario overrides (`env.overrides`), then its method's body.
+    pub fn scenario_config(&self, name: &str) -> Result<EnvConfig, TrainError> {
+        let mut env = limbs_sim::scenario::load(name)?.with_overrides(&self.env.overrides)?;
         self.method.apply_body(&mut env);
         Ok(env)
     }

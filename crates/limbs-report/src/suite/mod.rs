@@ -23,7 +23,7 @@ use std::sync::Mutex;
 
 use limbs_policy::{ActionMode, Method};
 use limbs_sim::evaluation::mean_std;
-use limbs_sim::{evaluate, EvalSpec};
+use limbs_sim::{evaluate, Controller, EvalSpec};
 use limbs_train::load_model;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -610,17 +610,41 @@ fn jobs_of(args: &SuiteSpec) -> Result<BTreeMap<Key, PathBuf>> {
     Ok(jobs)
 }
 
-/// The number of evaluations [`evaluate_all`] will run for `args`.
-pub fn count_jobs(args: &SuiteSpec) -> Result<usize> {
-    check(args)?;
-    Ok(jobs_of(args)?.len())
+/// The evaluations of a suite run, planned once: the options checked, `out` found writable
+/// and every (task, method, seed, scenario, limbs) pair of the models tree listed.
+#[derive(Debug, Clone)]
+pub struct SuitePlan {
+    jobs: Vec<(Key, PathBuf)>,
 }
 
-/// Evaluates every (model, scenario) pair of both tables and the limb sweep, `args.jobs` at
-/// once; `progress` is called after each with a label of the pair just done.
-pub fn evaluate_all(args: &SuiteSpec, progress: &(dyn Fn(&str) + Sync)) -> Result<SuiteResults> {
-    check(args)?;
-    let list: Vec<_> = jobs_of(args)?.into_iter().collect();
+impl SuitePlan {
+    /// Checks `args` and lists the evaluations they ask for.
+    pub fn new(args: &SuiteSpec) -> Result<Self> {
+        check(args)?;
+        Ok(Self {
+            jobs: jobs_of(args)?.into_iter().collect(),
+        })
+    }
+
+    /// The number of evaluations.
+    pub fn len(&self) -> usize {
+        self.jobs.len()
+    }
+
+    /// Whether there is nothing to evaluate (never, for a plan [`SuitePlan::new`] made).
+    pub fn is_empty(&self) -> bool {
+        self.jobs.is_empty()
+    }
+}
+
+/// Evaluates every pair of `plan` (both tables and the limb sweep), `args.jobs` at once;
+/// `progress` is called after each with a label of the pair just done.
+pub fn evaluate_all(
+    args: &SuiteSpec,
+    plan: &SuitePlan,
+    progress: &(dyn Fn(&str) + Sync),
+) -> Result<SuiteResults> {
+    let list = &plan.jobs;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.jobs)
         .build()
