@@ -153,7 +153,20 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
+/// Restores the default action of SIGPIPE, as every Unix filter has: `limbs scenarios |
+/// head` ends quietly when `head` closes the pipe (Rust ignores the signal, so printing to a
+/// closed pipe would panic).
+fn quiet_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() {
+    quiet_on_closed_pipe();
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
         eprintln!("error: {e:#}");

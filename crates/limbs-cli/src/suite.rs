@@ -82,5 +82,14 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
             args.out
         );
     }
+    if !plan.skipped.is_empty() {
+        for (dir, why) in &plan.skipped {
+            eprintln!("skipped {}: {why}", dir.display());
+        }
+        anyhow::bail!(
+            "{} model(s) were skipped (listed above); the tables hold the others",
+            plan.skipped.len()
+        );
+    }
     Ok(())
 }

@@ -12,7 +12,7 @@ pub struct TrainArgs {
     /// Training config (TOML). Without one: the short stand-up demo `configs/demo.toml`.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Config overrides, `KEY=VALUE` with dotted keys (`ppo.lr=1e-4`, `total_steps=1e6`).
+    /// Config overrides, `KEY=VALUE` with dotted keys (`ppo.lr=1e-4`, `total_steps=1000000`).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
     /// Master seed (overrides the config's).
@@ -24,9 +24,14 @@ pub struct TrainArgs {
     /// Parent folder of runs.
     #[arg(long, default_value = "runs")]
     runs_dir: PathBuf,
-    /// Continue a killed run from its folder's latest checkpoint.
+    /// Continue a killed run from its folder's latest checkpoint, with the config stored in
+    /// it (the folder's config.toml must still say the same).
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Replace the run already in <runs-dir>/<name> (without it, a folder holding a run is
+    /// refused).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
     /// Hide the progress bar.
     #[arg(long)]
     quiet: bool,
@@ -37,68 +42,98 @@ const DEMO: &str = include_str!("../../../configs/demo.toml");
 
 /// Runs `limbs train`.
 pub fn train(args: &TrainArgs) -> Result<()> {
-    let mut cfg = if let Some(dir) = &args.resume {
-        let text = std::fs::read_to_string(dir.join("config.toml"))
-            .with_context(|| format!("reading {}/config.toml", dir.display()))?;
-        TrainConfig::from_toml_str(&text, "config.toml")?
+    let opts = RunOptions {
+        runs_dir: args.runs_dir.clone(),
+        command_line: std::env::args().collect::<Vec<_>>().join(" "),
+        overwrite: args.overwrite,
+        progress: !args.quiet,
+        stop_after_updates: None,
+    };
+    let s = if let Some(dir) = &args.resume {
+        if !args.overrides.is_empty()
+            || args.seed.is_some()
+            || args.name.is_some()
+            || args.config.is_some()
+        {
+            bail!("--resume continues a run with the config stored in its checkpoint; it takes no --config, --set, --seed or --name");
+        }
+        println!("resuming {}", dir.display());
+        trainer::resume(dir, &opts)?
     } else {
-        match &args.config {
+        // The no-argument demo replaces its own earlier run (the README's first command runs
+        // again); every other run refuses a folder holding one unless --overwrite.
+        let demo = args.config.is_none() && args.name.is_none();
+        let mut cfg = match &args.config {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
                     .with_context(|| format!("reading {}", p.display()))?;
                 TrainConfig::from_toml_str(&text, &p.display().to_string())?
             }
             None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,
+        };
+        cfg = cfg.with_overrides(&args.overrides)?;
+        if let Some(s) = args.seed {
+            cfg.seed = s;
         }
+        if let Some(n) = &args.name {
+            cfg.name = n.clone();
+        }
+        cfg.validate()?;
+        let folder = args.runs_dir.join(&cfg.name);
+        let replace_demo = demo && !args.overwrite && folder.join("config.toml").exists();
+        if replace_demo {
+            println!("replacing the earlier demo run in {}", folder.display());
+        }
+        let opts = RunOptions {
+            overwrite: args.overwrite || replace_demo,
+            ..opts
+        };
+        println!(
+            "training {} on {} for {} env steps ({} arenas) -> {}",
+            cfg.method,
+            cfg.env.scenario,
+            cfg.total_steps,
+            cfg.env.num_envs,
+            args.runs_dir.join(&cfg.name).display()
+        );
+        trainer::train(cfg, &opts)?
     };
-    if args.resume.is_some()
-        && (!args.overrides.is_empty() || args.seed.is_some() || args.name.is_some())
-    {
-        bail!("--resume continues a run as configured; it takes no --set, --seed or --name");
-    }
-    cfg = cfg.with_overrides(&args.overrides)?;
-    if let Some(s) = args.seed {
-        cfg.seed = s;
-    }
-    if let Some(n) = &args.name {
-        cfg.name = n.clone();
-    }
-    let opts = RunOptions {
-        runs_dir: args.runs_dir.clone(),
-        command_line: std::env::args().collect::<Vec<_>>().join(" "),
-        resume: args.resume.clone(),
-        progress: !args.quiet,
-        stop_after_updates: None,
-    };
-    println!(
-        "training {} on {} for {} env steps ({} arenas) -> {}",
-        cfg.method,
-        cfg.env.scenario,
-        cfg.total_steps,
-        cfg.env.num_envs,
-        args.resume
-            .clone()
-            .unwrap_or(args.runs_dir.join(&cfg.name))
-            .display()
-    );
-    let s = trainer::train(cfg.clone(), &opts)?;
+    let cfg = &s.config;
     limbs_report::run_curves::run_folder_curves(
         &s.dir,
         &format!("{} on {}", cfg.method, cfg.env.scenario),
     )?;
-    let e = &s.final_eval;
-    println!(
-        "done: {} env steps in {:.0} s ({:.0} steps/s). Evaluation: score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}. Run folder: {}",
-        s.global_step,
-        s.elapsed_s,
-        s.global_step as f64 / s.elapsed_s.max(1e-9),
-        e.score_mean,
-        e.score_std,
-        e.normalized_mean,
-        e.normalized_std,
-        e.mean_assembly_size,
-        s.dir.display()
-    );
+    let eval = match &s.final_eval {
+        Some(e) => format!(
+            "score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}{}",
+            e.score_mean,
+            e.score_std,
+            e.normalized_mean,
+            e.normalized_std,
+            e.mean_assembly_size,
+            if e.unstable_episodes > 0 {
+                format!(", {} unstable episodes", e.unstable_episodes)
+            } else {
+                String::new()
+            }
+        ),
+        None => "none logged".into(),
+    };
+    if s.already_finished {
+        println!(
+            "already finished: {} env steps, nothing to train. Last evaluation: {eval}. Run folder: {}",
+            s.global_step,
+            s.dir.display()
+        );
+    } else {
+        println!(
+            "done: {} env steps in {:.0} s ({:.0} steps/s). Evaluation: {eval}. Run folder: {}",
+            s.global_step,
+            s.elapsed_s,
+            s.global_step as f64 / s.elapsed_s.max(1e-9),
+            s.dir.display()
+        );
+    }
     Ok(())
 }
 

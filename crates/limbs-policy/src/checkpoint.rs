@@ -48,6 +48,15 @@ pub fn export_policy(policy: &Policy) -> Vec<NamedTensor> {
     out
 }
 
+/// The name of the first parameter of `policy` holding a NaN or an infinity, if any: a
+/// diverged update.
+pub fn first_non_finite(policy: &Policy) -> Option<String> {
+    export_policy(policy)
+        .into_iter()
+        .find(|t| t.data.iter().any(|v| !v.is_finite()))
+        .map(|t| t.name)
+}
+
 fn replace<const D: usize>(
     p: &mut Param<Tensor<D>>,
     name: &str,
@@ -63,6 +72,11 @@ fn replace<const D: usize>(
         return Err(PolicyError::Checkpoint(format!(
             "`{name}` has shape {:?}, the policy needs {expected:?}",
             t.shape
+        )));
+    }
+    if let Some(v) = t.data.iter().find(|v| !v.is_finite()) {
+        return Err(PolicyError::Checkpoint(format!(
+            "`{name}` holds {v}: the weights are not finite (a diverged run)"
         )));
     }
     let shape: [usize; D] = t.shape.clone().try_into().expect("rank checked");

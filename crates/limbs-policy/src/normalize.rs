@@ -27,6 +27,32 @@ impl RunningMeanStd {
         }
     }
 
+    /// Checks statistics read from a file: `dim` components, finite means, finite
+    /// non-negative variances and a finite positive count.
+    pub fn check(&self, dim: usize) -> Result<(), crate::PolicyError> {
+        let bad = |m: String| Err(crate::PolicyError::Checkpoint(m));
+        if self.mean.len() != dim || self.var.len() != dim {
+            return bad(format!(
+                "observation statistics of {} and {} components; the policy observes {dim}",
+                self.mean.len(),
+                self.var.len()
+            ));
+        }
+        if self.mean.iter().any(|m| !m.is_finite()) {
+            return bad("observation means are not finite".into());
+        }
+        if self.var.iter().any(|v| !v.is_finite() || *v < 0.0) {
+            return bad("observation variances are not finite numbers >= 0".into());
+        }
+        if !(self.count.is_finite() && self.count > 0.0) {
+            return bad(format!(
+                "observation count {}; expected a finite number > 0",
+                self.count
+            ));
+        }
+        Ok(())
+    }
+
     /// Folds in a batch of rows (`rows × dim`, row-major).
     pub fn update(&mut self, batch: &[f32]) {
         let dim = self.mean.len();

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{SimError, SimResult};
 use crate::terrain::TerrainConfig;
-use crate::validate::{check, non_negative, positive};
+use crate::validate::{check, non_negative_at_most, positive_at_most};
 
 /// Global physics settings of the arena.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -215,6 +215,10 @@ pub enum Morphology {
     Chain,
 }
 
+/// Longest episode a config may ask for (`episode.max_steps`), in control steps: 200 hours
+/// of simulated time at the default 50 Hz.
+pub const MAX_EPISODE_STEPS: usize = 36_000_000;
+
 /// Episode structure: limb count, length, body plan and spawn area.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -222,6 +226,7 @@ pub struct EpisodeConfig {
     /// Number of limbs. Default 6. Valid: 1..=256.
     pub num_limbs: usize,
     /// Steps after which an episode is truncated (time limit, not failure). Default 5000.
+    /// Valid: 1..=[`MAX_EPISODE_STEPS`].
     pub max_steps: usize,
     /// Initial body plan. Default `dynamic`.
     pub morphology: Morphology,
@@ -312,40 +317,56 @@ impl EnvConfig {
             w.substeps,
             "an integer in 1..=64",
         )?;
-        positive("world.max_linear_speed", w.max_linear_speed)?;
+        positive_at_most("world.max_linear_speed", w.max_linear_speed, 1e3, "m/s")?;
 
+        // Upper bounds keep the solver and the collision queries in the range they are
+        // exact in (parry's EPA fails on metre-scale limbs next to 1e30 m ones).
         let l = &self.limb;
-        positive("limb.length", l.length)?;
-        positive("limb.radius", l.radius)?;
         check(
-            l.radius < 0.5 * l.length,
+            l.length.is_finite() && (0.01..=100.0).contains(&l.length),
+            "limb.length",
+            l.length,
+            "a length in [0.01, 100] m",
+        )?;
+        check(
+            l.radius.is_finite() && l.radius >= 0.001 && l.radius < 0.5 * l.length,
             "limb.radius",
             l.radius,
-            "less than half of limb.length",
+            "at least 0.001 m and less than half of limb.length",
         )?;
-        positive("limb.mass", l.mass)?;
-        non_negative("limb.max_torque", l.max_torque)?;
+        check(
+            l.mass.is_finite() && (1e-3..=1e4).contains(&l.mass),
+            "limb.mass",
+            l.mass,
+            "a mass in [0.001, 10000] kg",
+        )?;
+        non_negative_at_most("limb.max_torque", l.max_torque, 1e5, "N·m")?;
         check(
             l.axial_torque_scale.is_finite() && (0.0..=1.0).contains(&l.axial_torque_scale),
             "limb.axial_torque_scale",
             l.axial_torque_scale,
             "a number in [0, 1]",
         )?;
-        non_negative("limb.min_axial_inertia", l.min_axial_inertia)?;
-        positive("limb.motor_speed", l.motor_speed)?;
-        positive("limb.max_angular_speed", l.max_angular_speed)?;
-        positive("limb.magnet_range", l.magnet_range)?;
-        positive("limb.magnet_force", l.magnet_force)?;
-        non_negative("limb.magnet_stiffness", l.magnet_stiffness)?;
-        non_negative("limb.magnet_damping", l.magnet_damping)?;
-        non_negative("limb.link_sensor_range", l.link_sensor_range)?;
-        positive("limb.height_grid_spacing", l.height_grid_spacing)?;
+        non_negative_at_most("limb.min_axial_inertia", l.min_axial_inertia, 1e4, "kg·m²")?;
+        positive_at_most("limb.motor_speed", l.motor_speed, 1e3, "rad/s")?;
+        positive_at_most("limb.max_angular_speed", l.max_angular_speed, 1e3, "rad/s")?;
+        positive_at_most("limb.magnet_range", l.magnet_range, 100.0, "limb lengths")?;
+        positive_at_most("limb.magnet_force", l.magnet_force, 1e6, "N")?;
+        non_negative_at_most("limb.magnet_stiffness", l.magnet_stiffness, 1e7, "N/m")?;
+        non_negative_at_most("limb.magnet_damping", l.magnet_damping, 1e6, "N·s/m")?;
+        non_negative_at_most(
+            "limb.link_sensor_range",
+            l.link_sensor_range,
+            100.0,
+            "limb lengths",
+        )?;
+        positive_at_most("limb.height_grid_spacing", l.height_grid_spacing, 10.0, "m")?;
 
         self.terrain.validate()?;
 
         let wa = &self.water;
-        non_negative("water.linear_drag", wa.linear_drag)?;
-        non_negative("water.angular_drag", wa.angular_drag)?;
+        non_negative_at_most("water.linear_drag", wa.linear_drag, 1e3, "1/s")?;
+        non_negative_at_most("water.angular_drag", wa.angular_drag, 1e3, "1/s")?;
         check(
             wa.buoyancy.is_finite() && (0.0..=1.0).contains(&wa.buoyancy),
             "water.buoyancy",
@@ -354,15 +375,17 @@ impl EnvConfig {
         )?;
 
         let wi = &self.wind;
-        non_negative("wind.rate", wi.rate)?;
-        non_negative("wind.magnitude_min", wi.magnitude_min)?;
+        non_negative_at_most("wind.rate", wi.rate, 1e3, "gusts per second")?;
+        non_negative_at_most("wind.magnitude_min", wi.magnitude_min, 1e4, "N")?;
         check(
-            wi.magnitude_max.is_finite() && wi.magnitude_max >= wi.magnitude_min,
+            wi.magnitude_max.is_finite()
+                && wi.magnitude_max >= wi.magnitude_min
+                && wi.magnitude_max <= 1e4,
             "wind.magnitude_max",
             wi.magnitude_max,
-            "a finite number >= wind.magnitude_min",
+            "a force in [wind.magnitude_min, 10000] N",
         )?;
-        positive("wind.duration", wi.duration)?;
+        positive_at_most("wind.duration", wi.duration, 1e4, "s")?;
         check(
             wi.max_elevation_deg.is_finite() && (0.0..=90.0).contains(&wi.max_elevation_deg),
             "wind.max_elevation_deg",
@@ -378,22 +401,32 @@ impl EnvConfig {
             "an integer in 1..=256",
         )?;
         check(
-            e.max_steps >= 1,
+            (1..=MAX_EPISODE_STEPS).contains(&e.max_steps),
             "episode.max_steps",
             e.max_steps,
-            "an integer >= 1",
+            &format!("an integer in 1..={MAX_EPISODE_STEPS}"),
         )?;
-        positive("episode.spawn_spacing", e.spawn_spacing)?;
-        non_negative("episode.spawn_clearance", e.spawn_clearance)?;
+        positive_at_most("episode.spawn_spacing", e.spawn_spacing, 100.0, "m")?;
+        non_negative_at_most("episode.spawn_clearance", e.spawn_clearance, 100.0, "m")?;
         Ok(())
     }
 
     /// Parses a TOML document into a config (defaults fill missing fields) and validates it.
+    /// An empty document (nothing but comments and blank lines) is an error: a scenario
+    /// names at least one setting (a truncated or wrong file must not run on defaults).
     pub fn from_toml_str(text: &str, source_name: &str) -> SimResult<Self> {
-        let cfg: EnvConfig = toml::from_str(text).map_err(|e| SimError::ScenarioParse {
+        let parse_err = |message: String| SimError::ScenarioParse {
             source_name: source_name.to_string(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+        if table.is_empty() {
+            return Err(parse_err(
+                "the document is empty; a scenario names at least one setting (`limbs scenarios --show standup` prints a whole one)".into(),
+            ));
+        }
+        // Parsed again from the text, so that errors point at a line and column.
+        let cfg: EnvConfig = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -492,7 +525,10 @@ mod tests {
         let mut c = EnvConfig::default();
         c.limb.radius = -0.1;
         let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("limb.radius") && e.contains("> 0"), "{e}");
+        assert!(
+            e.contains("limb.radius") && e.contains("at least 0.001 m"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -516,5 +552,45 @@ mod tests {
     fn unknown_toml_field_is_rejected() {
         let e = EnvConfig::from_toml_str("[limb]\nlenght = 2.0\n", "test").unwrap_err();
         assert!(e.to_string().contains("lenght"), "{e}");
+    }
+
+    #[test]
+    fn sizes_beyond_what_the_solver_handles_are_rejected_with_their_range() {
+        let base = EnvConfig::default();
+        for (set, field, range) in [
+            ("limb.length=1e30", "limb.length", "[0.01, 100] m"),
+            ("limb.mass=1e9", "limb.mass", "10000"),
+            ("limb.max_torque=1e12", "limb.max_torque", "N·m"),
+            ("terrain.tiles_x=2000", "terrain.tiles_x", "250000 tiles"),
+            (
+                "episode.max_steps=100000000",
+                "episode.max_steps",
+                "36000000",
+            ),
+        ] {
+            let over = if set.starts_with("terrain") {
+                vec![set.to_string(), "terrain.tiles_y=2000".into()]
+            } else {
+                vec![set.to_string()]
+            };
+            let e = base.with_overrides(&over).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(range), "{set}: {e}");
+        }
+    }
+
+    #[test]
+    fn an_empty_scenario_and_parameters_of_a_flat_ground_are_errors() {
+        let e = EnvConfig::from_toml_str("# nothing\n\n", "empty.toml").unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        let e = EnvConfig::from_toml_str(
+            "[terrain.generator]\nkind = \"flat\"\nmax_height = 0.3\n",
+            "flat.toml",
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("max_height"), "{e}");
+        // Flat still reads and writes as before.
+        let flat = EnvConfig::from_toml_str("[terrain.generator]\nkind = \"flat\"\n", "flat.toml")
+            .unwrap();
+        assert!(flat.to_toml_string().contains("kind = \"flat\""));
     }
 }

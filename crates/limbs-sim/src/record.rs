@@ -20,6 +20,13 @@ pub const FORMAT_NAME: &str = "limbs-episode";
 /// Version of the format described in `docs/recording-format.md`.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// Most frames a recording may hold (an episode of 100,000 steps, 33 minutes at 50 Hz):
+/// readers hold a recording in memory whole (about 1 KB per limb and frame).
+pub const MAX_FRAMES: usize = 100_000;
+
+/// Largest recording document read, in bytes after decompression (1 GiB).
+pub const MAX_RECORDING_BYTES: u64 = 1 << 30;
+
 /// One limb in one frame. Positions in metres, world frame (Z up).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LimbFrame {
@@ -183,7 +190,7 @@ impl Recorder {
 
 /// Records one episode of `env_cfg` (arena seed `seed`) acted by `controller` for at most
 /// `steps` steps (the episode's time limit is raised to `steps` where it is lower); `policy`
-/// labels the recording. The controller's stream starts from [`Controller::reset`]`(seed)`,
+/// labels the recording; `steps` is at most [`MAX_FRAMES`]` - 1`. The controller's stream starts from [`Controller::reset`]`(seed)`,
 /// as in an evaluation.
 pub fn record_episode(
     controller: &mut dyn Controller,
@@ -194,6 +201,16 @@ pub fn record_episode(
     policy: &str,
 ) -> SimResult<Recording> {
     check_limb_count(controller, env_cfg.episode.num_limbs)?;
+    if steps >= MAX_FRAMES {
+        return Err(SimError::invalid(
+            "steps",
+            steps,
+            &format!(
+                "at most {} (a recording holds {MAX_FRAMES} frames)",
+                MAX_FRAMES - 1
+            ),
+        ));
+    }
     env_cfg.episode.max_steps = env_cfg.episode.max_steps.max(steps);
     let mut env = Env::new(env_cfg, seed)?;
     controller.reset(seed);
@@ -234,26 +251,99 @@ impl Recording {
         Ok(())
     }
 
-    /// Reads a recording written by [`Recording::save`] (gzip detected by its magic bytes).
+    /// Reads a recording written by [`Recording::save`] (gzip detected by its magic bytes)
+    /// and checks it ([`Recording::check`]). Documents over [`MAX_RECORDING_BYTES`] are
+    /// refused before they are read whole.
     pub fn load(path: &str) -> SimResult<Self> {
-        let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-        let json = if bytes.starts_with(&[0x1f, 0x8b]) {
-            let mut out = Vec::new();
-            flate2::read::GzDecoder::new(&bytes[..])
-                .read_to_end(&mut out)
+        let file = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
+        let mut head = [0u8; 2];
+        let mut reader = std::io::BufReader::new(file);
+        let n = std::io::Read::read(&mut reader, &mut head).map_err(|e| io_err(path, e))?;
+        let chained = std::io::Cursor::new(head[..n].to_vec()).chain(reader);
+        let mut json = Vec::new();
+        let limit = MAX_RECORDING_BYTES + 1;
+        if head[..n] == [0x1f, 0x8b] {
+            flate2::read::GzDecoder::new(chained)
+                .take(limit)
+                .read_to_end(&mut json)
                 .map_err(|e| io_err(path, e))?;
-            out
         } else {
-            bytes
-        };
-        let rec: Recording =
-            serde_json::from_slice(&json).map_err(|e| SimError::Recording(e.to_string()))?;
+            chained
+                .take(limit)
+                .read_to_end(&mut json)
+                .map_err(|e| io_err(path, e))?;
+        }
+        if json.len() as u64 > MAX_RECORDING_BYTES {
+            return Err(SimError::Recording(format!(
+                "`{path}` holds more than {MAX_RECORDING_BYTES} bytes of JSON; recordings are limited to {MAX_FRAMES} frames"
+            )));
+        }
+        Self::from_json(&json, path)
+    }
+
+    /// Parses and checks a recording document (`source` names it in errors).
+    pub fn from_json(json: &[u8], source: &str) -> SimResult<Self> {
+        let rec: Recording = serde_json::from_slice(json)
+            .map_err(|e| SimError::Recording(format!("`{source}`: {e}")))?;
         if rec.format != FORMAT_NAME || rec.version > FORMAT_VERSION {
             return Err(SimError::Recording(format!(
-                "`{path}` is {} v{}; this build reads {FORMAT_NAME} up to v{FORMAT_VERSION}",
+                "`{source}` is {} v{}; this build reads {FORMAT_NAME} up to v{FORMAT_VERSION}",
                 rec.format, rec.version
             )));
         }
+        rec.check()
+            .map_err(|e| SimError::Recording(format!("`{source}`: {e}")))?;
         Ok(rec)
+    }
+
+    /// Checks what readers rely on: a valid config, a consistent terrain, 1 to
+    /// [`MAX_FRAMES`] frames of the same limb count (the config's), parents in range,
+    /// finite positive limb dimensions and control step.
+    pub fn check(&self) -> SimResult<()> {
+        self.config.validate()?;
+        self.terrain.check()?;
+        let err = |m: String| Err(SimError::Recording(m));
+        if self.frames.is_empty() || self.frames.len() > MAX_FRAMES {
+            return err(format!(
+                "{} frames; a recording holds 1 to {MAX_FRAMES}",
+                self.frames.len()
+            ));
+        }
+        let limbs = self.config.episode.num_limbs;
+        let d = self.limb;
+        if !(d.length.is_finite() && d.length > 0.0 && d.radius.is_finite() && d.radius > 0.0) {
+            return err(format!(
+                "limb dimensions {} × {} m; expected finite numbers > 0",
+                d.length, d.radius
+            ));
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return err(format!("dt = {}; expected a number > 0 s", self.dt));
+        }
+        for (k, f) in self.frames.iter().enumerate() {
+            if f.limbs.len() != limbs {
+                return err(format!(
+                    "frame {k} has {} limbs; the config has {limbs}",
+                    f.limbs.len()
+                ));
+            }
+            for (i, l) in f.limbs.iter().enumerate() {
+                if let Some(p) = l.parent.filter(|&p| p >= limbs || p == i) {
+                    return err(format!(
+                        "frame {k}, limb {i}: parent {p} is not another limb (0..{limbs})"
+                    ));
+                }
+                let numbers = l
+                    .position
+                    .iter()
+                    .chain(&l.orientation)
+                    .chain(&l.parent_end)
+                    .chain(&l.child_end);
+                if numbers.clone().any(|v| !v.is_finite()) {
+                    return err(format!("frame {k}, limb {i}: a non-finite pose"));
+                }
+            }
+        }
+        Ok(())
     }
 }

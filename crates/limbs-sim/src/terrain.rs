@@ -13,7 +13,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimResult;
-use crate::validate::{check, finite};
+use crate::validate::check;
 
 /// Largest side (m) of a merged ground box; see [`Terrain::boxes`].
 pub const MAX_BOX_SIDE: f32 = 4.0;
@@ -23,6 +23,14 @@ pub const PIT_MARGIN: f32 = 20.0;
 
 /// Height (m) of the pit's walls above the highest tile.
 pub const PIT_WALL_HEIGHT: f32 = 5.0;
+
+/// Most tiles a terrain may have (`tiles_x · tiles_y`): 500 × 500. Building an arena costs
+/// about 1 µs and 1 KB per tile (a 2000 × 2000 grid took 36 s and 2.5 GB per arena).
+pub const MAX_TILES: usize = 250_000;
+
+/// Largest |coordinate| (m) of the grid's placement fields (`x_min`, `spawn_x`,
+/// `feature_start`): far beyond any arena, well inside f32's metre-exact range.
+pub const MAX_COORDINATE: f32 = 10_000.0;
 
 /// Parameters of the procedural ground; the generator decides the tile heights.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,17 +77,17 @@ impl Default for TerrainConfig {
             feature_start: None,
             spawn_x: 0.0,
             edge_wall_height: 0.0,
-            generator: Generator::Flat,
+            generator: Generator::Flat {},
         }
     }
 }
 
 /// A named terrain generator. Heights are tile tops in metres above z = 0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Generator {
-    /// Every tile at height 0.
-    Flat,
+    /// Every tile at height 0 (takes no parameters: `max_height` beside it is an error).
+    Flat {},
     /// Independent uniform tile heights in `[0, max_height]` (the locomotion training ground).
     Bumpy(BumpyParams),
     /// Bumps from two modes: with probability `p_high` a tile is uniform in
@@ -247,8 +255,26 @@ impl TerrainConfig {
             self.tiles_y,
             "1..=2000",
         )?;
-        finite("terrain.x_min", self.x_min)?;
-        finite("terrain.spawn_x", self.spawn_x)?;
+        check(
+            self.tiles_x * self.tiles_y <= MAX_TILES,
+            "terrain.tiles_x",
+            self.tiles_x,
+            &format!(
+                "at most {MAX_TILES} tiles in all (tiles_x · tiles_y; tiles_y = {}): each tile is a collider of every arena",
+                self.tiles_y
+            ),
+        )?;
+        for (field, v) in [
+            ("terrain.x_min", self.x_min),
+            ("terrain.spawn_x", self.spawn_x),
+        ] {
+            check(
+                v.is_finite() && v.abs() <= MAX_COORDINATE,
+                field,
+                v,
+                &format!("a coordinate in [-{MAX_COORDINATE}, {MAX_COORDINATE}] m"),
+            )?;
+        }
         check(
             self.pit_depth.is_finite() && self.pit_depth >= 0.5 && self.pit_depth <= 100.0,
             "terrain.pit_depth",
@@ -269,11 +295,16 @@ impl TerrainConfig {
             "a height in [0, 100] m (0: no walls)",
         )?;
         if let Some(f) = self.feature_start {
-            finite("terrain.feature_start", f)?;
+            check(
+                f.is_finite() && f.abs() <= MAX_COORDINATE,
+                "terrain.feature_start",
+                f,
+                &format!("a coordinate in [-{MAX_COORDINATE}, {MAX_COORDINATE}] m"),
+            )?;
         }
         let g = "terrain.generator";
         match &self.generator {
-            Generator::Flat => {}
+            Generator::Flat {} => {}
             Generator::Bumpy(p) => check_height(&format!("{g}.max_height"), p.max_height)?,
             Generator::Bimodal(p) => {
                 check_height(&format!("{g}.low_max"), p.low_max)?;
@@ -395,6 +426,55 @@ fn walls(x0: f32, x1: f32, y0: f32, y1: f32, z0: f32, z1: f32, t: f32) -> [Groun
 }
 
 impl Terrain {
+    /// Checks a terrain read from a file (a recording): a grid of at most [`MAX_TILES`]
+    /// tiles, one height per tile, finite numbers. The error names the field.
+    pub fn check(&self) -> SimResult<()> {
+        check(
+            self.tile_size.is_finite() && (0.05..=100.0).contains(&self.tile_size),
+            "terrain.tile_size",
+            self.tile_size,
+            "a size in [0.05, 100] m",
+        )?;
+        check(
+            self.tiles_x >= 1
+                && self.tiles_y >= 1
+                && self.tiles_x.saturating_mul(self.tiles_y) <= MAX_TILES,
+            "terrain.tiles_x",
+            format!("{} (tiles_y = {})", self.tiles_x, self.tiles_y),
+            &format!("a grid of 1 to {MAX_TILES} tiles"),
+        )?;
+        check(
+            self.heights.len() == self.tiles_x * self.tiles_y,
+            "terrain.heights",
+            format!("{} entries", self.heights.len()),
+            &format!(
+                "tiles_x · tiles_y = {} entries",
+                self.tiles_x * self.tiles_y
+            ),
+        )?;
+        for (field, v) in [
+            ("terrain.x_min", self.x_min),
+            ("terrain.y_min", self.y_min),
+            ("terrain.pit_floor", self.pit_floor),
+            ("terrain.pit_friction_factor", self.pit_friction_factor),
+            ("terrain.edge_wall_height", self.edge_wall_height),
+        ] {
+            check(v.is_finite(), field, v, "a finite number")?;
+        }
+        if let Some(k) = self
+            .heights
+            .iter()
+            .position(|h| h.is_some_and(|h| !h.is_finite()))
+        {
+            return Err(crate::SimError::invalid(
+                &format!("terrain.heights[{k}]"),
+                self.heights[k].unwrap_or_default(),
+                "a finite height or null (a hole)",
+            ));
+        }
+        Ok(())
+    }
+
     /// Runs the configured generator with `rng`. The config must be valid.
     pub fn generate(cfg: &TerrainConfig, rng: &mut ChaCha8Rng) -> Self {
         let (nx, ny) = (cfg.tiles_x, cfg.tiles_y);
@@ -410,7 +490,7 @@ impl Terrain {
                 let is_feature = ix >= feature_row0;
                 let row = ix.saturating_sub(feature_row0);
                 *h = match &cfg.generator {
-                    Generator::Flat => Some(0.0),
+                    Generator::Flat {} => Some(0.0),
                     Generator::Bumpy(p) => Some(if is_feature {
                         rng.random::<f32>() * p.max_height
                     } else {
@@ -768,14 +848,14 @@ mod tests {
 
     #[test]
     fn level_ground_is_merged_into_capped_boxes() {
-        let t = gen(Generator::Flat);
+        let t = gen(Generator::Flat {});
         // 40 x 40 tiles of 1 m in 4 m squares, four walls and the pit floor.
         assert_eq!(t.boxes().len(), 105);
     }
 
     #[test]
     fn distance_to_ground() {
-        let t = gen(Generator::Flat);
+        let t = gen(Generator::Flat {});
         assert!((t.distance_to_ground([0.3, 0.2, 0.5], 1.0) - 0.5).abs() < 1e-6);
         assert_eq!(t.distance_to_ground([0.3, 0.2, -0.1], 1.0), 0.0);
         let g = gen(Generator::Gaps(GapsParams::default()));

@@ -18,17 +18,22 @@ pub(crate) fn check(
     }
 }
 
-/// A finite number greater than 0.
-pub(crate) fn positive(field: &str, v: f32) -> SimResult<()> {
-    check(v.is_finite() && v > 0.0, field, v, "a finite number > 0")
+/// A finite number in `(0, max]`, with `unit` in the message (`"m"`, `"N·m"`).
+pub(crate) fn positive_at_most(field: &str, v: f32, max: f32, unit: &str) -> SimResult<()> {
+    check(
+        v.is_finite() && v > 0.0 && v <= max,
+        field,
+        v,
+        &format!("a number in (0, {max}] {unit}"),
+    )
 }
 
-/// A finite number of at least 0.
-pub(crate) fn non_negative(field: &str, v: f32) -> SimResult<()> {
-    check(v.is_finite() && v >= 0.0, field, v, "a finite number >= 0")
-}
-
-/// Any finite number.
-pub(crate) fn finite(field: &str, v: f32) -> SimResult<()> {
-    check(v.is_finite(), field, v, "a finite number")
+/// A finite number in `[0, max]`, with `unit` in the message.
+pub(crate) fn non_negative_at_most(field: &str, v: f32, max: f32, unit: &str) -> SimResult<()> {
+    check(
+        v.is_finite() && (0.0..=max).contains(&v),
+        field,
+        v,
+        &format!("a number in [0, {max}] {unit}"),
+    )
 }

@@ -1,8 +1,10 @@
 //! Checkpoints: one safetensors file holding the policy's tensors (`policy.*`, f32), the
 //! observation normaliser (`obs_rms.mean`, `obs_rms.var`, f64), the RMSProp state
 //! (`optimizer`, the bytes of burn's optimiser record) and, in the header metadata under
-//! `limbs`, a JSON document with the config, counters and the remaining state. Written to a
-//! temporary file and renamed, so a checkpoint on disk is always whole.
+//! `limbs`, a JSON document with the config, the resolved scenario, counters, the remaining
+//! state and a SHA-256 of every tensor's bytes (checked on load, so a corrupted file is an
+//! error, not a model). Written to a temporary file and renamed, so a checkpoint on disk is
+//! always whole; a policy or normaliser holding a NaN is never written.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -18,7 +20,8 @@ use crate::config::TrainConfig;
 use crate::reward_scale::RewardScaler;
 use crate::rollout::CollectorState;
 use crate::{io_err, TrainError};
-use limbs_sim::{LimbAction, RngState};
+use limbs_sim::{EnvConfig, LimbAction, RngState, Task};
+use sha2::{Digest, Sha256};
 
 /// Everything in a checkpoint except tensors.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -37,6 +40,15 @@ pub struct CheckpointMeta {
     pub obs_count: f64,
     /// Reward scaler state.
     pub reward_scaler: RewardScaler,
+    /// The arena the run trains in, resolved (scenario, overrides and body), so that the
+    /// model stays loadable and testable as trained when a scenario file it named moves or
+    /// changes. Absent in checkpoints written before it existed.
+    #[serde(default)]
+    pub scenario: Option<EnvConfig>,
+    /// `sha256:<hex>` of every tensor's name, dtype, shape and bytes in name order (see
+    /// [`tensor_digest`]). Absent in checkpoints written before it existed.
+    #[serde(default)]
+    pub checksum: Option<String>,
     /// Random streams and episode starts for an exact resume (periodic checkpoints only;
     /// the actions are the `resume.torque` and `resume.flags` tensors).
     #[serde(default)]
@@ -78,7 +90,29 @@ fn f64_bytes(v: &[f64]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
-/// Writes a checkpoint atomically.
+/// `sha256:<hex>` over the tensors of a safetensors file, in name order: each tensor's
+/// name, dtype, shape and data bytes.
+pub fn tensor_digest<'a>(tensors: impl IntoIterator<Item = (&'a str, TensorView<'a>)>) -> String {
+    let mut all: Vec<(&str, TensorView)> = tensors.into_iter().collect();
+    all.sort_by(|a, b| a.0.cmp(b.0));
+    let mut h = Sha256::new();
+    for (name, t) in all {
+        h.update((name.len() as u64).to_le_bytes());
+        h.update(name.as_bytes());
+        h.update(format!("{:?}", t.dtype()).as_bytes());
+        for d in t.shape() {
+            h.update((*d as u64).to_le_bytes());
+        }
+        h.update((t.data().len() as u64).to_le_bytes());
+        h.update(t.data());
+    }
+    let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    format!("sha256:{hex}")
+}
+
+/// Writes a checkpoint atomically (a temporary file renamed over `path`; the temporary is
+/// removed if writing fails). Refuses a policy or normaliser holding a non-finite value, so
+/// that a diverged run never replaces its last good checkpoint.
 pub fn save(
     path: &Path,
     policy: &Policy,
@@ -88,6 +122,18 @@ pub fn save(
     resume: Option<&ResumeState>,
 ) -> Result<(), TrainError> {
     let mut meta = meta.clone();
+    let refuse = |m: String| TrainError::Checkpoint {
+        path: path.display().to_string(),
+        message: format!("not written: {m}"),
+    };
+    if let Some(name) = limbs_policy::checkpoint::first_non_finite(policy) {
+        return Err(refuse(format!(
+            "policy tensor `{name}` holds a NaN or an infinity"
+        )));
+    }
+    obs_rms
+        .check(obs_rms.mean.len())
+        .map_err(|e| refuse(e.to_string()))?;
     let tensors = export_policy(policy);
     let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
         .iter()
@@ -151,6 +197,9 @@ pub fn save(
             )
         })
         .collect();
+    meta.checksum = Some(tensor_digest(
+        views.iter().map(|(n, v)| (n.as_str(), v.clone())),
+    ));
     let mut info = HashMap::new();
     info.insert(
         "limbs".to_string(),
@@ -161,9 +210,13 @@ pub fn save(
         message: e.to_string(),
     })?;
     let tmp = path.with_extension("safetensors.tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| io_err(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io_err(path, e))?;
-    Ok(())
+    let written = std::fs::write(&tmp, bytes)
+        .map_err(|e| io_err(&tmp, e))
+        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| io_err(path, e)));
+    if written.is_err() {
+        std::fs::remove_file(&tmp).ok();
+    }
+    written
 }
 
 /// A loaded checkpoint.
@@ -190,11 +243,28 @@ impl Loaded {
         name: &str,
         extra: &[String],
     ) -> Result<limbs_sim::EnvConfig, TrainError> {
-        Ok(self
-            .meta
-            .config
-            .scenario_config(name)?
-            .with_overrides(extra)?)
+        let cfg = &self.meta.config;
+        // The training scenario itself: as resolved when training began (its file may have
+        // moved or changed since).
+        let base = match &self.meta.scenario {
+            Some(s) if name == cfg.env.scenario => s.clone(),
+            _ => cfg.scenario_config(name)?,
+        };
+        Ok(base.with_overrides(extra)?)
+    }
+
+    /// The arena the model was trained in, resolved: the stored one, or (checkpoints written
+    /// before it was stored) the config's scenario built again.
+    pub fn training_scenario(&self) -> Result<EnvConfig, TrainError> {
+        match &self.meta.scenario {
+            Some(s) => Ok(s.clone()),
+            None => self.meta.config.env_config(),
+        }
+    }
+
+    /// The task the model was trained for.
+    pub fn task(&self) -> Result<Task, TrainError> {
+        Ok(self.training_scenario()?.task)
     }
 
     /// The model as an acting agent (its sampling stream set by `Controller::reset`).
@@ -203,50 +273,123 @@ impl Loaded {
     }
 }
 
-/// Reads a checkpoint written by [`save`]; `num_limbs` is needed for monolithic policies.
+/// The values of tensor `t` as `T` (read little-endian), after checking its dtype and that
+/// its bytes fill its shape.
+fn values<T, const N: usize>(
+    name: &str,
+    t: &TensorView,
+    dtype: Dtype,
+    from: fn([u8; N]) -> T,
+) -> Result<Vec<T>, String> {
+    if t.dtype() != dtype {
+        return Err(format!(
+            "tensor `{name}` is {:?}; checkpoints store it as {dtype:?}",
+            t.dtype()
+        ));
+    }
+    let elems = t
+        .shape()
+        .iter()
+        .try_fold(1usize, |a, &d| a.checked_mul(d))
+        .ok_or_else(|| format!("tensor `{name}` has an impossible shape {:?}", t.shape()))?;
+    if elems.checked_mul(N) != Some(t.data().len()) {
+        return Err(format!(
+            "tensor `{name}` has {} bytes for shape {:?}",
+            t.data().len(),
+            t.shape()
+        ));
+    }
+    Ok(t.data()
+        .chunks_exact(N)
+        .map(|c| from(c.try_into().expect("chunks of N")))
+        .collect())
+}
+
+/// Reads a checkpoint written by [`save`]: checks its checksum (when it has one, as every
+/// checkpoint since it existed does), every tensor's dtype and shape, and the normaliser.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
+    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    from_bytes(&bytes, path, device)
+}
+
+/// [`load`] of a checkpoint's bytes (`path` names it in errors).
+pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     let err = |m: String| TrainError::Checkpoint {
         path: path.display().to_string(),
         message: m,
     };
-    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
-    let (_, header) = SafeTensors::read_metadata(&bytes).map_err(|e| err(e.to_string()))?;
+    let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| err(e.to_string()))?;
     let meta_json = header
         .metadata()
         .as_ref()
         .and_then(|m| m.get("limbs"))
         .ok_or_else(|| err("no `limbs` metadata: not a limbs checkpoint".into()))?;
     let meta: CheckpointMeta = serde_json::from_str(meta_json).map_err(|e| err(e.to_string()))?;
-    let st = SafeTensors::deserialize(&bytes).map_err(|e| err(e.to_string()))?;
+    if meta.format != "limbs-checkpoint" {
+        return Err(err(format!(
+            "format `{}`; expected `limbs-checkpoint`",
+            meta.format
+        )));
+    }
+    meta.config.validate().map_err(|e| err(e.to_string()))?;
+    if let Some(scenario) = &meta.scenario {
+        scenario.validate().map_err(|e| err(e.to_string()))?;
+    }
+    let st = SafeTensors::deserialize(bytes).map_err(|e| err(e.to_string()))?;
+    if let Some(expected) = &meta.checksum {
+        let found = tensor_digest(st.tensors().iter().map(|(n, t)| (n.as_str(), t.clone())));
+        if &found != expected {
+            return Err(err(format!(
+                "checksum mismatch (stored {expected}, the tensors hash to {found}): the file is corrupt"
+            )));
+        }
+    }
+    let tensor = |name: &str| st.tensor(name).map_err(|e| err(format!("`{name}`: {e}")));
     let mut named = Vec::new();
     for name in st.names() {
         if let Some(short) = name.strip_prefix("policy.") {
-            let t = st.tensor(name).map_err(|e| err(e.to_string()))?;
-            let data = t
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-                .collect();
+            let t = tensor(name)?;
             named.push(NamedTensor {
                 name: short.to_string(),
                 shape: t.shape().to_vec(),
-                data,
+                data: values(name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
             });
         }
     }
-    let f64s = |name: &str| -> Result<Vec<f64>, TrainError> {
-        let t = st.tensor(name).map_err(|e| err(e.to_string()))?;
-        Ok(t.data()
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
-            .collect())
-    };
+    let f64s =
+        |name: &str| values(name, &tensor(name)?, Dtype::F64, f64::from_le_bytes).map_err(err);
     let obs_rms = RunningMeanStd {
         mean: f64s("obs_rms.mean")?,
         var: f64s("obs_rms.var")?,
         count: meta.obs_count,
     };
-    let num_limbs = meta.config.env_config()?.episode.num_limbs;
+    obs_rms
+        .check(limbs_sim::OBS_DIM)
+        .map_err(|e| err(e.to_string()))?;
+    // The stored config must describe the stored tensors before a policy of its size is
+    // built (a header edited to `hidden = 4096` must not allocate a gigabyte first).
+    let p = &meta.config.policy;
+    let main_weights: Vec<&NamedTensor> = (0..p.layers)
+        .filter_map(|k| {
+            named
+                .iter()
+                .find(|t| t.name == format!("main.layers.{k}.weight"))
+        })
+        .collect();
+    let widths_match = main_weights.len() == p.layers
+        && main_weights[..p.layers - 1]
+            .iter()
+            .all(|t| t.shape.len() == 2 && t.shape[1] == p.hidden);
+    if !widths_match {
+        return Err(err(format!(
+            "the policy tensors do not match the stored config ({} layers of width {})",
+            p.layers, p.hidden
+        )));
+    }
+    let num_limbs = match &meta.scenario {
+        Some(s) => s.episode.num_limbs,
+        None => meta.config.env_config()?.episode.num_limbs,
+    };
     let mut policy = Policy::new(
         meta.config.method.kind(),
         &meta.config.policy,
@@ -255,27 +398,47 @@ pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
         meta.config.seed,
         device,
     )?;
-    import_policy(&mut policy, &named, device)?;
-    let optimizer = st.tensor("optimizer").ok().map(|t| t.data().to_vec());
+    import_policy(&mut policy, &named, device).map_err(|e| err(e.to_string()))?;
+    let optimizer = match st.tensor("optimizer") {
+        Ok(t) => Some(values("optimizer", &t, Dtype::U8, u8::from_le_bytes).map_err(err)?),
+        Err(_) => None,
+    };
     let resume = match &meta.resume {
         None => None,
         Some(r) => {
-            let torque = st.tensor("resume.torque").map_err(|e| err(e.to_string()))?;
-            let flags = st.tensor("resume.flags").map_err(|e| err(e.to_string()))?;
-            let torque: Vec<f32> = torque
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-                .collect();
-            let total: usize = r.episode_actions.iter().sum();
-            if flags.data().len() != total || torque.len() != 3 * total {
+            let torque = values(
+                "resume.torque",
+                &tensor("resume.torque")?,
+                Dtype::F32,
+                f32::from_le_bytes,
+            )
+            .map_err(err)?;
+            let flags = values(
+                "resume.flags",
+                &tensor("resume.flags")?,
+                Dtype::U8,
+                u8::from_le_bytes,
+            )
+            .map_err(err)?;
+            let total = r
+                .episode_actions
+                .iter()
+                .try_fold(0usize, |a, &k| a.checked_add(k))
+                .ok_or_else(|| err("resume metadata counts overflow".into()))?;
+            if flags.len() != total || torque.len() != 3 * total {
                 return Err(err(format!(
                     "resume tensors hold {} actions, the metadata {total}",
-                    flags.data().len()
+                    flags.len()
+                )));
+            }
+            if r.episode_starts.len() != r.episode_actions.len() {
+                return Err(err(format!(
+                    "resume metadata: {} episode starts for {} arenas",
+                    r.episode_starts.len(),
+                    r.episode_actions.len()
                 )));
             }
             let mut all = flags
-                .data()
                 .iter()
                 .zip(torque.chunks_exact(3))
                 .map(|(&f, t)| LimbAction {

@@ -294,6 +294,16 @@ fn check(
 impl TrainConfig {
     /// Checks every field; the error names the field and its valid range.
     pub fn validate(&self) -> Result<(), TrainError> {
+        let plain = |c: char| c.is_ascii_alphanumeric() || "._-".contains(c);
+        check(
+            !self.name.is_empty()
+                && self.name.len() <= 128
+                && self.name.chars().all(plain)
+                && !self.name.starts_with('.'),
+            "name",
+            format!("{:?}", self.name),
+            "a folder name of 1 to 128 letters, digits, '.', '_' or '-', not starting with '.' (the run folder is <runs-dir>/<name>)",
+        )?;
         let p = &self.ppo;
         check(
             p.lr.is_finite() && p.lr > 0.0 && p.lr < 1.0,
@@ -377,11 +387,20 @@ impl TrainConfig {
     }
 
     /// Parses a TOML config (missing fields take their defaults) and validates it.
+    /// An empty document is an error (a truncated or wrong file must not train on defaults).
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self, TrainError> {
-        let cfg: TrainConfig = toml::from_str(text).map_err(|e| TrainError::Parse {
+        let parse_err = |message: String| TrainError::Parse {
             source_name: source.into(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
+        if table.is_empty() {
+            return Err(parse_err(
+                "the document is empty; a training config names at least one setting (see configs/)".into(),
+            ));
+        }
+        // Parsed again from the text, so that errors point at a line and column.
+        let cfg: TrainConfig = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }

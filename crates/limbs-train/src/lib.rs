@@ -15,6 +15,7 @@ pub mod metrics;
 pub mod ppo;
 pub mod reward_scale;
 pub mod rollout;
+pub mod run_folder;
 pub mod trainer;
 
 pub use checkpoint::{load_model, Loaded};
@@ -64,6 +65,29 @@ pub enum TrainError {
         path: String,
         /// The OS message.
         message: String,
+    },
+    /// A run folder cannot be used as asked (in use, already holding a run, nothing to
+    /// resume, an edited config).
+    #[error("run folder `{path}`: {message}")]
+    RunFolder {
+        /// The folder.
+        path: String,
+        /// What is wrong and what to do.
+        message: String,
+    },
+    /// Training diverged: a loss or a weight became NaN or infinite. Nothing of the
+    /// diverged update was written; the folder's last checkpoint is the last good one.
+    #[error("training diverged at update {update}: {what}; {}. Lower ppo.lr or ppo.max_grad_norm and start again (or resume from the kept checkpoint)", match .last_checkpoint {
+        Some(u) => format!("the last good checkpoint (update {u}) is kept"),
+        None => "no checkpoint had been written yet".to_string(),
+    })]
+    Diverged {
+        /// The update whose result was not finite.
+        update: usize,
+        /// What was not finite.
+        what: String,
+        /// The update of the checkpoint left in the folder, if any.
+        last_checkpoint: Option<usize>,
     },
     /// A checkpoint is unreadable or does not fit.
     #[error("checkpoint `{path}`: {message}")]

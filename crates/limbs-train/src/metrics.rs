@@ -9,6 +9,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::{io_err, TrainError};
 
+/// A number logged as `null` (serde_json writes NaN so) reads back as NaN, so that a log
+/// of a run that diverged before divergence was detected still reads.
+fn nan_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
 /// One row per update.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct UpdateRow {
@@ -17,6 +23,7 @@ pub struct UpdateRow {
     /// Update index (1-based).
     pub update: usize,
     /// Env steps per second over the run so far.
+    #[serde(deserialize_with = "nan_if_null")]
     pub sps: f64,
     /// Mean score of the episodes that finished in this update (null if none did).
     pub episodic_score: Option<f64>,
@@ -25,8 +32,10 @@ pub struct UpdateRow {
     /// Mean length of those episodes.
     pub episodic_length: Option<f64>,
     /// Mean assembly size (limbs per assembly) at the end of this update's rollout.
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean_assembly_size: f64,
     /// Largest assembly at the end of this update's rollout.
+    #[serde(deserialize_with = "nan_if_null")]
     pub max_assembly_size: f64,
     /// Entry `k - 1`: the fraction of all arenas' limbs that are in an assembly of `k` limbs
     /// at the end of this update's rollout (the morphology distribution; CSV columns
@@ -34,18 +43,25 @@ pub struct UpdateRow {
     #[serde(default)]
     pub limbs_by_assembly_size: Vec<f64>,
     /// Mean reward per limb per step in this rollout (raw, before scaling).
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean_step_reward: f64,
     /// Learning rate used.
+    #[serde(deserialize_with = "nan_if_null")]
     pub learning_rate: f64,
     /// Clipped surrogate loss.
+    #[serde(deserialize_with = "nan_if_null")]
     pub policy_loss: f64,
     /// Value loss.
+    #[serde(deserialize_with = "nan_if_null")]
     pub value_loss: f64,
     /// Entropy per limb.
+    #[serde(deserialize_with = "nan_if_null")]
     pub entropy: f64,
     /// Approximate KL.
+    #[serde(deserialize_with = "nan_if_null")]
     pub approx_kl: f64,
     /// Clip fraction.
+    #[serde(deserialize_with = "nan_if_null")]
     pub clipfrac: f64,
     /// Explained variance of the values (null when the returns have no variance).
     pub explained_variance: Option<f64>,
@@ -66,6 +82,10 @@ pub struct EvalRow {
     pub normalized_std: f64,
     /// Mean assembly size at the end of the episodes.
     pub mean_assembly_size: f64,
+    /// Evaluation episodes ended by the guard rails (counted in the means above). Absent
+    /// (0) in logs written before it existed.
+    #[serde(default)]
+    pub unstable_episodes: usize,
 }
 
 /// Appends rows of one type to a `.jsonl` and a `.csv` file.

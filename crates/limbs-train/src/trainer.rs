@@ -3,10 +3,15 @@
 //!
 //! Run folder `runs/<name>/`: `config.toml` (resolved), `command.txt` (command line and git
 //! revision), `metrics.{csv,jsonl}`, `eval.{csv,jsonl}`, `checkpoint.safetensors` (latest),
-//! `final.safetensors`. Curves are drawn by `limbs-report` (the `limbs train` command does
-//! so when the run ends).
+//! `final.safetensors`, `.lock` (the OS lock a live run holds). Curves are drawn by
+//! `limbs-report` (the `limbs train` command does so when the run ends).
+//!
+//! A fresh run ([`train`]) refuses a folder that holds a run unless told to overwrite it; a
+//! resumed one ([`resume`]) takes its config from the checkpoint and refuses an edited
+//! `config.toml`; a NaN loss or weight stops the run before anything of the diverged update is
+//! written.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use burn::prelude::*;
@@ -21,6 +26,7 @@ use crate::config::TrainConfig;
 use crate::metrics::{EvalRow, Log, UpdateRow};
 use crate::reward_scale::RewardScaler;
 use crate::rollout::Collector;
+use crate::run_folder::{self, RunLock};
 use crate::{io_err, ppo, TrainError};
 
 /// Options that are not part of the config.
@@ -30,8 +36,8 @@ pub struct RunOptions {
     pub runs_dir: PathBuf,
     /// The command line, recorded in `command.txt`.
     pub command_line: String,
-    /// Resume from this run folder's `checkpoint.safetensors`.
-    pub resume: Option<PathBuf>,
+    /// A fresh run into a folder that already holds one empties it first (else: an error).
+    pub overwrite: bool,
     /// Show a progress bar.
     pub progress: bool,
     /// Stop (after checkpointing) once this many updates are done in total, as if killed
@@ -45,12 +51,18 @@ pub struct RunOptions {
 pub struct RunSummary {
     /// The run folder.
     pub dir: PathBuf,
+    /// The run's config.
+    pub config: TrainConfig,
     /// Env steps done.
     pub global_step: usize,
     /// Wall-clock seconds.
     pub elapsed_s: f64,
-    /// The last evaluation.
-    pub final_eval: EvalRow,
+    /// The last evaluation (`None` when a finished run was resumed and its folder holds
+    /// no evaluation log).
+    pub final_eval: Option<EvalRow>,
+    /// The run was already finished: nothing was trained (a missing or unreadable
+    /// `final.safetensors` was written again from the last checkpoint).
+    pub already_finished: bool,
 }
 
 fn git_revision() -> String {
@@ -68,19 +80,116 @@ pub fn eval_seed(cfg: &TrainConfig) -> u64 {
     cfg.seed ^ 0xE7A1_0000
 }
 
-/// Trains a policy as configured; returns where the run was written.
+/// Where a run starts from.
+enum Start {
+    /// A new run of this config.
+    Fresh(Box<TrainConfig>),
+    /// The checkpoint of the run folder being resumed.
+    Resumed(Box<checkpoint::Loaded>),
+}
+
+/// Why an update's result cannot be kept, if it cannot: a loss or a weight that is NaN or
+/// infinite (a diverged update, which the trainer stops at before logging or saving it).
+pub fn divergence(stats: &ppo::UpdateStats, policy: &Policy) -> Option<String> {
+    let losses = [
+        ("policy loss", stats.policy_loss),
+        ("value loss", stats.value_loss),
+        ("entropy", stats.entropy),
+        ("approximate KL", stats.approx_kl),
+    ];
+    if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
+        return Some(format!("the {name} is {v}"));
+    }
+    limbs_policy::checkpoint::first_non_finite(policy)
+        .map(|w| format!("policy weight `{w}` is not finite"))
+}
+
+/// Trains a policy as configured into `<runs_dir>/<name>`, which must be empty or absent
+/// (or `opts.overwrite`); returns where the run was written.
 pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     cfg.validate()?;
-    let env_cfg = cfg.env_config()?;
+    let dir = opts.runs_dir.join(&cfg.name);
+    let lock = run_folder::claim_fresh(&dir, opts.overwrite)?;
+    run(Start::Fresh(Box::new(cfg)), lock, opts)
+}
+
+/// Continues the run in folder `dir` from its `checkpoint.safetensors`, with the config
+/// stored there (the folder's `config.toml` must still say the same). A finished run is
+/// not trained again; its `final.safetensors` is rewritten if it is missing or unreadable.
+pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunSummary, TrainError> {
+    if !dir.is_dir() {
+        return Err(TrainError::RunFolder {
+            path: dir.display().to_string(),
+            message: "no such folder: nothing to resume".into(),
+        });
+    }
+    let lock = run_folder::lock(dir)?;
+    let ckpt_path = dir.join("checkpoint.safetensors");
+    if !ckpt_path.exists() {
+        return Err(TrainError::RunFolder {
+            path: dir.display().to_string(),
+            message: "holds no checkpoint.safetensors: nothing to resume (the run stopped before its first checkpoint; start it again with --overwrite)".into(),
+        });
+    }
+    let device = cpu().autodiff();
+    let loaded = checkpoint::load(&ckpt_path, &device)?;
+    run_folder::check_resumed_config(dir, &loaded.meta.config)?;
+    run(Start::Resumed(Box::new(loaded)), lock, opts)
+}
+
+/// The last row of the folder's evaluation log, if any.
+fn last_logged_eval(dir: &Path) -> Result<Option<EvalRow>, TrainError> {
+    let path = dir.join("eval.jsonl");
+    if !path.exists() {
+        return Ok(None);
+    }
+    Ok(crate::metrics::read_jsonl::<EvalRow>(&path)?.pop())
+}
+
+/// A finished run resumed: writes `final.safetensors` again from the last checkpoint when
+/// it is missing or unreadable, and reports the logged evaluation.
+fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, TrainError> {
+    let final_path = dir.join("final.safetensors");
+    if checkpoint::load(&final_path, &cpu()).is_err() {
+        eprintln!(
+            "note: {} is missing or unreadable; writing it again from the last checkpoint",
+            final_path.display()
+        );
+        let mut meta = loaded.meta.clone();
+        meta.resume = None;
+        checkpoint::save(
+            &final_path,
+            &loaded.policy.valid(),
+            None,
+            &loaded.obs_rms,
+            &meta,
+            None,
+        )?;
+    }
+    Ok(RunSummary {
+        dir: dir.to_path_buf(),
+        config: loaded.meta.config.clone(),
+        global_step: loaded.meta.global_step,
+        elapsed_s: loaded.meta.elapsed_s,
+        final_eval: last_logged_eval(dir)?,
+        already_finished: true,
+    })
+}
+
+/// The run itself: from `start`, in the folder `lock` holds.
+fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, TrainError> {
+    let dir = lock.dir().to_path_buf();
+    let resumed = matches!(start, Start::Resumed(_));
+    let cfg = match &start {
+        Start::Fresh(c) => (**c).clone(),
+        Start::Resumed(l) => l.meta.config.clone(),
+    };
+    let env_cfg = match &start {
+        Start::Fresh(c) => c.env_config()?,
+        Start::Resumed(l) => l.training_scenario()?,
+    };
     let n = env_cfg.episode.num_limbs;
     let device = cpu().autodiff();
-
-    // ---- run folder ----
-    let dir = match &opts.resume {
-        Some(d) => d.clone(),
-        None => opts.runs_dir.join(&cfg.name),
-    };
-    std::fs::create_dir_all(&dir).map_err(|e| io_err(&dir, e))?;
     let ckpt_path = dir.join("checkpoint.safetensors");
 
     // ---- state: fresh or resumed ----
@@ -89,9 +198,12 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     let num_updates = cfg.total_steps / steps_per_update;
     let mut optim = ppo::optimizer(&cfg.ppo);
     let mut resume_state = None;
-    let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) =
-        if opts.resume.is_some() {
-            let loaded = checkpoint::load(&ckpt_path, &device)?;
+    let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) = match start {
+        Start::Resumed(loaded) => {
+            if loaded.meta.update >= num_updates {
+                return finish_again(&dir, &loaded);
+            }
+            let loaded = *loaded;
             if let Some(bytes) = loaded.optimizer {
                 optim = checkpoint::restore_optimizer(optim, bytes, &ckpt_path)?;
             }
@@ -108,7 +220,8 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 m.global_step,
                 m.elapsed_s,
             )
-        } else {
+        }
+        Start::Fresh(_) => {
             std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
                 .map_err(|e| io_err(dir.join("config.toml"), e))?;
             let policy = Policy::new(
@@ -128,7 +241,9 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 0,
                 0.0,
             )
-        };
+        }
+    };
+    let mut last_checkpoint = (update > 0).then_some(update);
     let cmd = format!(
         "{}\ngit revision: {} (binary built from {})\n",
         opts.command_line,
@@ -137,8 +252,8 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     );
     // A resumed run appends its command to the original one.
     let cmd_path = dir.join("command.txt");
-    let cmd = match (&opts.resume, std::fs::read_to_string(&cmd_path)) {
-        (Some(_), Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
+    let cmd = match (resumed, std::fs::read_to_string(&cmd_path)) {
+        (true, Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
         _ => cmd,
     };
     std::fs::write(&cmd_path, &cmd).map_err(|e| io_err(&cmd_path, e))?;
@@ -166,7 +281,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             collector.restore(&r.collector)?;
             shuffle_rng = r.shuffle_rng.to_rng();
         }
-        None if opts.resume.is_some() => eprintln!(
+        None if resumed => eprintln!(
             "note: {} holds no arena state (older format); the resumed run starts fresh episodes",
             ckpt_path.display()
         ),
@@ -188,7 +303,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
     };
     let start = Instant::now();
     let start_step = global_step;
-    let mut last_eval = EvalRow::default();
+    let mut last_eval = None;
     let eval_mode = if cfg.eval.deterministic {
         ActionMode::Deterministic
     } else {
@@ -204,8 +319,16 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             steps: cfg.eval.steps,
             seed: eval_seed(&cfg),
         };
-        let s = evaluate(&mut agent, &env_cfg, spec)?.summary();
+        let r = evaluate(&mut agent, &env_cfg, spec)?;
+        if r.unstable > 0 {
+            eprintln!(
+                "warning: {} of {} evaluation episodes at step {global_step} ended unstable (the guard rails fired)",
+                r.unstable, spec.episodes
+            );
+        }
+        let s = r.summary();
         Ok(EvalRow {
+            unstable_episodes: r.unstable,
             global_step,
             score_mean: s.score_mean,
             score_std: s.score_std,
@@ -242,6 +365,15 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
             &device,
         );
         policy = p;
+        // ---- stop a diverged run before anything of it is written ----
+        if let Some(what) = divergence(&stats, &policy.valid()) {
+            bar.finish_and_clear();
+            return Err(TrainError::Diverged {
+                update,
+                what,
+                last_checkpoint,
+            });
+        }
         // ---- log ----
         let elapsed = start.elapsed().as_secs_f64();
         let sps = (global_step - start_step) as f64 / elapsed.max(1e-9);
@@ -309,14 +441,17 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         bar.set_position(global_step as u64);
         bar.set_message(format!(
             "{sps:.0} SPS  step reward {raw_reward:.3}  eval {:.3}",
-            last_eval.normalized_mean
+            last_eval
+                .as_ref()
+                .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
         ));
         // ---- evaluate and checkpoint ----
         let last = update == num_updates;
         let stopping = update == stop_at;
         if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
-            last_eval = run_eval(policy.valid(), collector.agent.obs_rms(), global_step)?;
-            eval_log.write(&last_eval)?;
+            let row = run_eval(policy.valid(), collector.agent.obs_rms(), global_step)?;
+            eval_log.write(&row)?;
+            last_eval = Some(row);
         }
         if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0) {
             let meta = CheckpointMeta {
@@ -327,6 +462,8 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
                 obs_count: collector.agent.obs_rms().count,
                 reward_scaler: collector.rewards.clone(),
+                scenario: Some(env_cfg.clone()),
+                checksum: None,
                 resume: None,
             };
             let resume = checkpoint::ResumeState {
@@ -341,6 +478,7 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
                 &meta,
                 Some(&resume),
             )?;
+            last_checkpoint = Some(update);
             if last {
                 checkpoint::save(
                     &dir.join("final.safetensors"),
@@ -354,10 +492,40 @@ pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainErr
         }
     }
     bar.finish_and_clear();
+    drop(lock);
     Ok(RunSummary {
         dir,
+        config: cfg.clone(),
         global_step,
         elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
         final_eval: last_eval,
+        already_finished: false,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::module::Param;
+
+    #[test]
+    fn a_nan_loss_or_weight_is_divergence() {
+        let cfg = TrainConfig::default();
+        let mut policy =
+            Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 6, 0, &cpu()).unwrap();
+        let fine = ppo::UpdateStats::default();
+        assert_eq!(divergence(&fine, &policy), None);
+        let nan_loss = ppo::UpdateStats {
+            value_loss: f64::NAN,
+            ..fine
+        };
+        assert_eq!(
+            divergence(&nan_loss, &policy).unwrap(),
+            "the value loss is NaN"
+        );
+        let dims = policy.log_std.val().dims();
+        policy.log_std = Param::from_tensor(Tensor::full(dims, f32::INFINITY, &cpu()));
+        let e = divergence(&fine, &policy).unwrap();
+        assert!(e.contains("log_std"), "{e}");
+    }
 }

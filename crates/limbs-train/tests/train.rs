@@ -4,7 +4,7 @@
 use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
 use limbs_sim::{evaluate, EvalSpec, OBS_DIM};
 use limbs_train::load_model;
-use limbs_train::trainer::{eval_seed, train, RunOptions};
+use limbs_train::trainer::{eval_seed, resume, train, RunOptions};
 use limbs_train::TrainConfig;
 
 /// One limb that should learn to stand on its end: 100-step episodes, 40,960 env steps.
@@ -29,7 +29,7 @@ fn opts(dir: &std::path::Path) -> RunOptions {
     RunOptions {
         runs_dir: dir.to_path_buf(),
         command_line: "test".into(),
-        resume: None,
+        overwrite: false,
         progress: false,
         stop_after_updates: None,
     }
@@ -38,6 +38,7 @@ fn opts(dir: &std::path::Path) -> RunOptions {
 #[test]
 fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     let tmp = std::env::temp_dir().join(format!("limbs-train-test-{}", std::process::id()));
+    std::fs::remove_dir_all(&tmp).ok();
     let cfg = tiny("tiny");
     // The untrained policy, evaluated exactly as the trainer evaluates.
     let env_cfg = cfg.env_config().unwrap();
@@ -57,7 +58,7 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     );
 
     let summary = train(cfg.clone(), &opts(&tmp)).unwrap();
-    let after = summary.final_eval.normalized_mean;
+    let after = summary.final_eval.clone().unwrap().normalized_mean;
     // Lying, a limb's top is at 0.2 limb lengths; standing on an end, at 1.0.
     assert!(
         after > 0.6,
@@ -95,6 +96,7 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
 #[test]
 fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let tmp = std::env::temp_dir().join(format!("limbs-resume-test-{}", std::process::id()));
+    std::fs::remove_dir_all(&tmp).ok();
     let cfg = TrainConfig::default()
         .with_overrides(&[
             "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]".into(),
@@ -124,11 +126,7 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     };
     train(split.clone(), &stopped).unwrap();
     // Episodes of 150 steps over 64-step collections: arenas are mid-episode at the stop.
-    let resumed = RunOptions {
-        resume: Some(tmp.join("split")),
-        ..opts(&tmp)
-    };
-    train(split, &resumed).unwrap();
+    resume(&tmp.join(&split.name), &opts(&tmp)).unwrap();
 
     let rows = |run: &str, stem: &str| -> Vec<serde_json::Value> {
         std::fs::read_to_string(tmp.join(run).join(format!("{stem}.jsonl")))
@@ -166,6 +164,7 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
 #[test]
 fn joint_advantages_train_and_differ_from_per_limb_ones() {
     let tmp = std::env::temp_dir().join(format!("limbs-joint-test-{}", std::process::id()));
+    std::fs::remove_dir_all(&tmp).ok();
     let run = |mode: &str| {
         let cfg = TrainConfig::default()
             .with_overrides(&[

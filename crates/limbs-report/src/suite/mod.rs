@@ -240,10 +240,46 @@ pub struct Stats {
     pub std: f64,
 }
 
-fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
+/// Why the model in `dir` cannot stand in a `task`/`method` folder of the tree: it does not
+/// load (a corrupt or foreign file), or it was trained with another method or for another
+/// task than its folders say. `None`: it can.
+fn unfit_model(dir: &Path, section: &Section, method: &str) -> Option<String> {
+    let loaded = match load_model(dir) {
+        Ok(l) => l,
+        Err(e) => return Some(format!("does not load: {e}")),
+    };
+    let trained = loaded.meta.config.method;
+    if trained.name() != method {
+        return Some(format!(
+            "holds a {trained} model but sits in a `{method}` folder"
+        ));
+    }
+    let expected = match limbs_sim::scenario::load(section.training.1) {
+        Ok(s) => s.task,
+        Err(e) => return Some(e.to_string()),
+    };
+    match loaded.task() {
+        Ok(t) if t == expected => None,
+        Ok(t) => Some(format!(
+            "was trained for the {t:?} task (scenario `{}`) but sits in the `{}` folder ({expected:?})",
+            loaded.meta.config.env.scenario, section.task
+        )),
+        Err(e) => Some(format!("its training scenario does not build: {e}")),
+    }
+}
+
+/// A model of the tree: (method, seed folder name, path).
+type Model = (String, String, PathBuf);
+
+/// A model left out: (path, why).
+type Skipped = (PathBuf, String);
+
+/// The models of one task folder, and those skipped.
+fn models_of(root: &Path, section: &Section) -> (Vec<Model>, Vec<Skipped>) {
     let mut out = Vec::new();
+    let mut skipped = Vec::new();
     for method in Method::ALL.map(Method::name) {
-        let dir = root.join(task).join(method);
+        let dir = root.join(section.task).join(method);
         let Ok(entries) = std::fs::read_dir(&dir) else {
             continue;
         };
@@ -260,11 +296,16 @@ fn models_of(root: &Path, task: &str) -> Vec<(String, String, PathBuf)> {
                 );
                 continue;
             }
+            if let Some(why) = unfit_model(&s, section, method) {
+                eprintln!("warning: skipping {}: {why}", s.display());
+                skipped.push((s, why));
+                continue;
+            }
             let name = s.file_name().unwrap().to_string_lossy().into_owned();
             out.push((method.to_string(), name, s));
         }
     }
-    out
+    (out, skipped)
 }
 
 /// What an evaluated pair gives (`None` when the policy cannot run the scenario).
@@ -567,11 +608,21 @@ fn check(args: &SuiteSpec) -> Result<()> {
 /// Every distinct (task, method, seed, scenario, limbs) job of both tables and the sweep.
 type Key = (String, String, String, String, Option<usize>);
 
-fn jobs_of(args: &SuiteSpec) -> Result<BTreeMap<Key, PathBuf>> {
+/// The jobs of a models tree, and the models skipped (path, why).
+type Jobs = (BTreeMap<Key, PathBuf>, Vec<Skipped>);
+
+fn jobs_of(args: &SuiteSpec) -> Result<Jobs> {
     let root = Path::new(&args.models);
     let mut jobs: BTreeMap<Key, PathBuf> = BTreeMap::new();
+    let mut skipped = Vec::new();
     for sec in TABLE1.iter().chain(TABLE2) {
-        for (method, seed, dir) in models_of(root, sec.task) {
+        let (models, unfit) = models_of(root, sec);
+        for s in unfit {
+            if !skipped.contains(&s) {
+                skipped.push(s);
+            }
+        }
+        for (method, seed, dir) in models {
             for scen in std::iter::once(sec.training.1).chain(sec.zero_shot.iter().map(|z| z.1)) {
                 jobs.insert(
                     (
@@ -604,10 +655,14 @@ fn jobs_of(args: &SuiteSpec) -> Result<BTreeMap<Key, PathBuf>> {
     if jobs.is_empty() {
         return Err(ReportError::Models {
             root: root.display().to_string(),
-            message: "no models under it (expected <task>/<method>/seed<k>/)".into(),
+            message: if skipped.is_empty() {
+                "no models under it (expected <task>/<method>/seed<k>/)".into()
+            } else {
+                format!("no usable models under it ({} skipped)", skipped.len())
+            },
         });
     }
-    Ok(jobs)
+    Ok((jobs, skipped))
 }
 
 /// The evaluations of a suite run, planned once: the options checked, `out` found writable
@@ -615,14 +670,19 @@ fn jobs_of(args: &SuiteSpec) -> Result<BTreeMap<Key, PathBuf>> {
 #[derive(Debug, Clone)]
 pub struct SuitePlan {
     jobs: Vec<(Key, PathBuf)>,
+    /// Models left out, with why: unreadable, or in a folder of another method or task.
+    /// The suite evaluates the rest; the caller reports these and fails at the end.
+    pub skipped: Vec<Skipped>,
 }
 
 impl SuitePlan {
     /// Checks `args` and lists the evaluations they ask for.
     pub fn new(args: &SuiteSpec) -> Result<Self> {
         check(args)?;
+        let (jobs, skipped) = jobs_of(args)?;
         Ok(Self {
-            jobs: jobs_of(args)?.into_iter().collect(),
+            jobs: jobs.into_iter().collect(),
+            skipped,
         })
     }
 

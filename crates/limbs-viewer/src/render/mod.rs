@@ -101,6 +101,35 @@ impl RenderOptions {
         if !(5.0..=120.0).contains(&self.fov_deg) {
             return bad("fov", self.fov_deg.to_string(), "5 to 120 degrees");
         }
+        let finite = |v: V3| v.iter().all(|x| x.is_finite() && x.abs() <= 1e6);
+        let far_enough = |a: V3, b: V3| {
+            let d: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+            d.sqrt() >= 0.01
+        };
+        let show = |v: V3| format!("{},{},{}", v[0], v[1], v[2]);
+        match self.camera {
+            CameraMode::Fixed { eye, target } => {
+                if !finite(eye) {
+                    return bad("eye", show(eye), "finite coordinates within 1e6 m");
+                }
+                if !finite(target) || !far_enough(eye, target) {
+                    return bad(
+                        "target",
+                        show(target),
+                        "finite coordinates within 1e6 m, at least 0.01 m from the eye",
+                    );
+                }
+            }
+            CameraMode::Follow { offset } => {
+                if !finite(offset) || !far_enough(offset, [0.0; 3]) {
+                    return bad(
+                        "follow-offset",
+                        show(offset),
+                        "a finite offset at least 0.01 m long",
+                    );
+                }
+            }
+        }
         if self.start >= frames {
             return bad(
                 "start",
