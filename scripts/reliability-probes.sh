@@ -35,10 +35,12 @@ probe "1 first run" ok "$LIMBS" train --name a "${TINY[@]}"
 probe "1 same --name again" fail "$LIMBS" train --name a "${TINY[@]}"
 [ "$(wc -l < runs/a/metrics.csv)" -eq 3 ] || { echo "metrics.csv was appended to"; FAIL=1; }
 probe "1 --overwrite" ok "$LIMBS" train --name a --overwrite "${TINY[@]}"
-"$LIMBS" train --name c "${TINY[@]}" --set total_steps=20480 >/dev/null 2>&1 &
-sleep 2
+"$LIMBS" train --name c "${TINY[@]}" --set total_steps=204800 >/dev/null 2>&1 &
+BG=$!
+# Wait until it has logged an update: it holds its folder's lock by then.
+for _ in $(seq 300); do [ -s runs/c/metrics.csv ] && break; sleep 0.1; done
 probe "1 concurrent run into a live folder" fail "$LIMBS" train --name c --overwrite "${TINY[@]}"
-wait
+kill $BG; wait $BG 2>/dev/null
 # 2. Resume trusts the checkpoint, not an edited config.toml.
 sed -i 's/^lr = .*/lr = 0.9/' runs/a/config.toml
 probe "2 resume after editing config.toml" fail "$LIMBS" train --resume runs/a
@@ -92,9 +94,10 @@ open("zeroed.safetensors", "wb").write(bytes(b2))
 EOF
 probe "5 obs_rms of the wrong length" fail "$LIMBS" eval --model short-rms.safetensors --episodes 1 --steps 5
 probe "5 tensor stored as F16" fail "$LIMBS" eval --model f16.safetensors --episodes 1 --steps 5
-out=$("$LIMBS" scenarios 2>&1 | head -1); rc=${PIPESTATUS[0]}
-printf '%-44s rc=%-3s %s\n' "5 limbs scenarios | head" "$rc" "$out"
-[ "$rc" -eq 101 ] && FAIL=1
+# A reader that is gone before limbs writes (as `| head` is once it has its lines).
+(sleep 0.3; exec "$LIMBS" scenarios 2> pipe-stderr.txt) | true; rc=${PIPESTATUS[0]}
+printf '%-44s rc=%-3s %s\n' "5 limbs scenarios | (closed pipe)" "$rc" "$(head -1 pipe-stderr.txt)"
+if [ "$rc" -eq 101 ] || grep -q panicked pipe-stderr.txt; then FAIL=1; fi
 # 6. Silent wrong results.
 probe "6 10 KB zeroed inside the weights" fail "$LIMBS" eval --model zeroed.safetensors --episodes 1 --steps 5
 mkdir -p tree/standup/dgn && cp -r "$ROOT/models/locomotion/dgn/seed0" tree/standup/dgn/seed0

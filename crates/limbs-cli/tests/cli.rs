@@ -436,3 +436,30 @@ fn suite_writes_both_tables_deterministically() {
     );
     std::fs::remove_dir_all(&base).ok();
 }
+
+/// Issue 17's probes (`scripts/reliability-probes.sh`: run folders used twice or at once,
+/// edited configs, divergence, lost final models, corrupt or foreign checkpoints, broken
+/// recordings, bad cameras, empty or oversized inputs, a closed pipe) against this build:
+/// every one ends in a clear error or the correct behaviour, none panics.
+#[test]
+fn reliability_probes_end_in_errors_or_the_right_behaviour() {
+    let script = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scripts/reliability-probes.sh"
+    );
+    let out = Command::new("bash")
+        .arg(script)
+        .arg(env!("CARGO_BIN_EXE_limbs"))
+        .output()
+        .expect("run the probes");
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{report}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        report.lines().filter(|l| l.contains(" rc=")).count() >= 28,
+        "{report}"
+    );
+}

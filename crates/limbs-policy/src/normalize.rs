@@ -125,4 +125,24 @@ mod tests {
             "{r:?} vs {m} {v}"
         );
     }
+
+    #[test]
+    fn statistics_read_from_a_file_are_checked() {
+        let ok = RunningMeanStd::new(4);
+        ok.check(4).unwrap();
+        let e = ok.check(5).unwrap_err().to_string();
+        assert!(
+            e.contains("4 and 4 components") && e.contains("observes 5"),
+            "{e}"
+        );
+        let mut bad = ok.clone();
+        bad.var[2] = -1.0;
+        assert!(bad.check(4).unwrap_err().to_string().contains("variances"));
+        let mut bad = ok.clone();
+        bad.mean[0] = f64::NAN;
+        assert!(bad.check(4).unwrap_err().to_string().contains("means"));
+        let mut bad = ok;
+        bad.count = 0.0;
+        assert!(bad.check(4).unwrap_err().to_string().contains("count"));
+    }
 }

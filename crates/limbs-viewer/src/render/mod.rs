@@ -283,3 +283,39 @@ pub fn render_episode(data: &ReplayData, opts: RenderOptions, out: &str) -> View
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_camera_that_cannot_look_anywhere_is_refused() {
+        let fixed = |eye, target| RenderOptions {
+            camera: CameraMode::Fixed { eye, target },
+            ..RenderOptions::default()
+        };
+        let e = fixed([1.0; 3], [1.0; 3])
+            .validate(10)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("target") && e.contains("0.01 m from the eye"),
+            "{e}"
+        );
+        let e = fixed([f32::NAN, 0.0, 0.0], [0.0; 3])
+            .validate(10)
+            .unwrap_err();
+        assert!(e.to_string().contains("eye"), "{e}");
+        let follow = RenderOptions {
+            camera: CameraMode::Follow { offset: [0.0; 3] },
+            ..RenderOptions::default()
+        };
+        assert!(follow
+            .validate(10)
+            .unwrap_err()
+            .to_string()
+            .contains("follow-offset"));
+        fixed([0.0, 0.0, 10.0], [0.0; 3]).validate(10).unwrap();
+        RenderOptions::default().validate(10).unwrap();
+    }
+}
