@@ -291,8 +291,17 @@ impl Recording {
                 rec.format, rec.version
             )));
         }
-        rec.check()
-            .map_err(|e| SimError::Recording(format!("`{source}`: {e}")))?;
+        rec.check().map_err(|e| {
+            let what = match e {
+                SimError::InvalidConfig {
+                    field,
+                    value,
+                    expected,
+                } => format!("`{field}` = {value}; expected {expected}"),
+                other => other.to_string(),
+            };
+            SimError::Recording(format!("`{source}`: {what}"))
+        })?;
         Ok(rec)
     }
 
