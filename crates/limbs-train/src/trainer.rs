@@ -126,9 +126,14 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     let lock = run_folder::lock(dir)?;
     let ckpt_path = dir.join("checkpoint.safetensors");
     if !ckpt_path.exists() {
+        let message = if dir.join("final.safetensors").exists() {
+            "holds a finished model (final.safetensors) but no checkpoint.safetensors: nothing to resume"
+        } else {
+            "holds no checkpoint.safetensors: nothing to resume (the run stopped before its first checkpoint; start it again with --overwrite)"
+        };
         return Err(TrainError::RunFolder {
             path: dir.display().to_string(),
-            message: "holds no checkpoint.safetensors: nothing to resume (the run stopped before its first checkpoint; start it again with --overwrite)".into(),
+            message: message.into(),
         });
     }
     let device = cpu().autodiff();
