@@ -264,9 +264,8 @@ pub fn json_extreme(k: usize) -> Value {
 }
 
 fn visit<'a>(v: &'a mut Value, out: &mut Vec<&'a mut Value>, want: fn(&Value) -> bool) {
-    // Collect by raw pointers would alias; instead walk and push matches after children.
-    let is = want(v);
-    if is {
+    // A match is taken whole: its children are not candidates too (they would alias it).
+    if want(v) {
         out.push(v);
         return;
     }

@@ -419,13 +419,11 @@ impl EnvConfig {
             source_name: source_name.to_string(),
             message,
         };
-        let table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
-        if table.is_empty() {
+        if is_empty_toml(text) {
             return Err(parse_err(
                 "the document is empty; a scenario names at least one setting (`limbs scenarios --show standup` prints a whole one)".into(),
             ));
         }
-        // Parsed again from the text, so that errors point at a line and column.
         let cfg: EnvConfig = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
@@ -462,6 +460,15 @@ impl EnvConfig {
         cfg.validate()?;
         Ok(cfg)
     }
+}
+
+/// Whether a TOML document sets nothing: every line blank or a comment. (Any other line is
+/// a key, a table header or a syntax error, which the parser reports.)
+pub fn is_empty_toml(text: &str) -> bool {
+    text.lines().all(|l| {
+        let l = l.trim();
+        l.is_empty() || l.starts_with('#')
+    })
 }
 
 /// Parses a TOML literal (`1.5`, `true`, `"x"`, `[1, 2]`); falls back to a plain string.

@@ -4,7 +4,7 @@
 //! `json` (and `gzip`) alone. The format is documented in `docs/recording-format.md`;
 //! [`FORMAT_VERSION`] changes whenever a field changes meaning or disappears.
 
-use std::io::{Read, Write};
+use std::io::{BufRead, Read, Write};
 
 use serde::{Deserialize, Serialize};
 
@@ -256,23 +256,21 @@ impl Recording {
     /// refused before they are read whole.
     pub fn load(path: &str) -> SimResult<Self> {
         let file = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
-        let mut head = [0u8; 2];
         let mut reader = std::io::BufReader::new(file);
-        let n = std::io::Read::read(&mut reader, &mut head).map_err(|e| io_err(path, e))?;
-        let chained = std::io::Cursor::new(head[..n].to_vec()).chain(reader);
+        let gzipped = reader
+            .fill_buf()
+            .map_err(|e| io_err(path, e))?
+            .starts_with(&[0x1f, 0x8b]);
         let mut json = Vec::new();
         let limit = MAX_RECORDING_BYTES + 1;
-        if head[..n] == [0x1f, 0x8b] {
-            flate2::read::GzDecoder::new(chained)
+        let read = if gzipped {
+            flate2::read::GzDecoder::new(reader)
                 .take(limit)
                 .read_to_end(&mut json)
-                .map_err(|e| io_err(path, e))?;
         } else {
-            chained
-                .take(limit)
-                .read_to_end(&mut json)
-                .map_err(|e| io_err(path, e))?;
-        }
+            reader.take(limit).read_to_end(&mut json)
+        };
+        read.map_err(|e| io_err(path, e))?;
         if json.len() as u64 > MAX_RECORDING_BYTES {
             return Err(SimError::Recording(format!(
                 "`{path}` holds more than {MAX_RECORDING_BYTES} bytes of JSON; recordings are limited to {MAX_FRAMES} frames"
@@ -342,13 +340,13 @@ impl Recording {
                         "frame {k}, limb {i}: parent {p} is not another limb (0..{limbs})"
                     ));
                 }
-                let numbers = l
+                let mut numbers = l
                     .position
                     .iter()
                     .chain(&l.orientation)
                     .chain(&l.parent_end)
                     .chain(&l.child_end);
-                if numbers.clone().any(|v| !v.is_finite()) {
+                if numbers.any(|v| !v.is_finite()) {
                     return err(format!("frame {k}, limb {i}: a non-finite pose"));
                 }
             }

@@ -55,6 +55,17 @@ pub struct CheckpointMeta {
     pub resume: Option<ResumeMeta>,
 }
 
+impl CheckpointMeta {
+    /// The arena the run trains in, resolved: the stored one, or (checkpoints written before
+    /// it was stored) the config's scenario built again.
+    pub fn training_scenario(&self) -> Result<EnvConfig, TrainError> {
+        match &self.scenario {
+            Some(s) => Ok(s.clone()),
+            None => self.config.env_config(),
+        }
+    }
+}
+
 /// The small part of the resume state (the actions are stored as tensors).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResumeMeta {
@@ -126,15 +137,19 @@ pub fn save(
         path: path.display().to_string(),
         message: format!("not written: {m}"),
     };
-    if let Some(name) = limbs_policy::checkpoint::first_non_finite(policy) {
+    let tensors = export_policy(policy);
+    if let Some(t) = tensors
+        .iter()
+        .find(|t| t.data.iter().any(|v| !v.is_finite()))
+    {
         return Err(refuse(format!(
-            "policy tensor `{name}` holds a NaN or an infinity"
+            "policy tensor `{}` holds a NaN or an infinity",
+            t.name
         )));
     }
     obs_rms
         .check(obs_rms.mean.len())
         .map_err(|e| refuse(e.to_string()))?;
-    let tensors = export_policy(policy);
     let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = tensors
         .iter()
         .map(|t| {
@@ -256,10 +271,7 @@ impl Loaded {
     /// The arena the model was trained in, resolved: the stored one, or (checkpoints written
     /// before it was stored) the config's scenario built again.
     pub fn training_scenario(&self) -> Result<EnvConfig, TrainError> {
-        match &self.meta.scenario {
-            Some(s) => Ok(s.clone()),
-            None => self.meta.config.env_config(),
-        }
+        self.meta.training_scenario()
     }
 
     /// The task the model was trained for.
@@ -305,6 +317,17 @@ fn values<T, const N: usize>(
         .collect())
 }
 
+/// [`values`] of the tensor `name` of `st`.
+fn read<T, const N: usize>(
+    st: &SafeTensors,
+    name: &str,
+    dtype: Dtype,
+    from: fn([u8; N]) -> T,
+) -> Result<Vec<T>, String> {
+    let t = st.tensor(name).map_err(|e| format!("`{name}`: {e}"))?;
+    values(name, &t, dtype, from)
+}
+
 /// Reads a checkpoint written by [`save`]: checks its checksum (when it has one, as every
 /// checkpoint since it existed does), every tensor's dtype and shape, and the normaliser.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
@@ -344,20 +367,17 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
             )));
         }
     }
-    let tensor = |name: &str| st.tensor(name).map_err(|e| err(format!("`{name}`: {e}")));
     let mut named = Vec::new();
-    for name in st.names() {
+    for (name, t) in st.tensors() {
         if let Some(short) = name.strip_prefix("policy.") {
-            let t = tensor(name)?;
             named.push(NamedTensor {
                 name: short.to_string(),
                 shape: t.shape().to_vec(),
-                data: values(name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
+                data: values(&name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
             });
         }
     }
-    let f64s =
-        |name: &str| values(name, &tensor(name)?, Dtype::F64, f64::from_le_bytes).map_err(err);
+    let f64s = |name: &str| read(&st, name, Dtype::F64, f64::from_le_bytes).map_err(err);
     let obs_rms = RunningMeanStd {
         mean: f64s("obs_rms.mean")?,
         var: f64s("obs_rms.var")?,
@@ -386,10 +406,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
             p.layers, p.hidden
         )));
     }
-    let num_limbs = match &meta.scenario {
-        Some(s) => s.episode.num_limbs,
-        None => meta.config.env_config()?.episode.num_limbs,
-    };
+    let num_limbs = meta.training_scenario()?.episode.num_limbs;
     let mut policy = Policy::new(
         meta.config.method.kind(),
         &meta.config.policy,
@@ -400,26 +417,14 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
     )?;
     import_policy(&mut policy, &named, device).map_err(|e| err(e.to_string()))?;
     let optimizer = match st.tensor("optimizer") {
-        Ok(t) => Some(values("optimizer", &t, Dtype::U8, u8::from_le_bytes).map_err(err)?),
+        Ok(_) => Some(read(&st, "optimizer", Dtype::U8, u8::from_le_bytes).map_err(err)?),
         Err(_) => None,
     };
     let resume = match &meta.resume {
         None => None,
         Some(r) => {
-            let torque = values(
-                "resume.torque",
-                &tensor("resume.torque")?,
-                Dtype::F32,
-                f32::from_le_bytes,
-            )
-            .map_err(err)?;
-            let flags = values(
-                "resume.flags",
-                &tensor("resume.flags")?,
-                Dtype::U8,
-                u8::from_le_bytes,
-            )
-            .map_err(err)?;
+            let torque = read(&st, "resume.torque", Dtype::F32, f32::from_le_bytes).map_err(err)?;
+            let flags = read(&st, "resume.flags", Dtype::U8, u8::from_le_bytes).map_err(err)?;
             let total = r
                 .episode_actions
                 .iter()

@@ -393,13 +393,11 @@ impl TrainConfig {
             source_name: source.into(),
             message,
         };
-        let table: toml::Table = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
-        if table.is_empty() {
+        if limbs_sim::config::is_empty_toml(text) {
             return Err(parse_err(
                 "the document is empty; a training config names at least one setting (see configs/)".into(),
             ));
         }
-        // Parsed again from the text, so that errors point at a line and column.
         let cfg: TrainConfig = toml::from_str(text).map_err(|e| parse_err(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)

@@ -185,13 +185,9 @@ fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, T
 fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     let dir = lock.dir().to_path_buf();
     let resumed = matches!(start, Start::Resumed(_));
-    let cfg = match &start {
-        Start::Fresh(c) => (**c).clone(),
-        Start::Resumed(l) => l.meta.config.clone(),
-    };
-    let env_cfg = match &start {
-        Start::Fresh(c) => c.env_config()?,
-        Start::Resumed(l) => l.training_scenario()?,
+    let (cfg, env_cfg) = match &start {
+        Start::Fresh(c) => ((**c).clone(), c.env_config()?),
+        Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
     };
     let n = env_cfg.episode.num_limbs;
     let device = cpu().autodiff();

@@ -321,7 +321,6 @@ type PairResult = (Option<Evaluated>, Option<String>);
 
 fn evaluate_pair(
     model: &Path,
-    method: &str,
     scenario: &str,
     limbs: Option<usize>,
     args: &SuiteSpec,
@@ -331,16 +330,7 @@ fn evaluate_pair(
         context: context(),
         source,
     })?;
-    let trained = loaded.meta.config.method;
-    if trained.name() != method {
-        return Err(ReportError::Models {
-            root: args.models.clone(),
-            message: format!(
-                "{} holds a {trained} model but sits in a `{method}` folder",
-                model.display()
-            ),
-        });
-    }
+    // The plan checked that the model's method and task are its folders' (`unfit_model`).
     let limb_count: Vec<String> = limbs
         .map(|k| format!("episode.num_limbs={k}"))
         .into_iter()
@@ -717,7 +707,7 @@ pub fn evaluate_all(
     pool.install(|| {
         list.par_iter()
             .try_for_each(|((task, method, seed, scen, limbs), dir)| -> Result<()> {
-                let (r, note) = evaluate_pair(dir, method, scen, *limbs, args)?;
+                let (r, note) = evaluate_pair(dir, scen, *limbs, args)?;
                 let cell = Cell {
                     task: task.clone(),
                     method: method.clone(),
