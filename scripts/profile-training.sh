@@ -37,7 +37,10 @@ def inclusive(pattern):
 print("inclusive share of samples (children):")
 for label, pat in [
     ("PPO update (limbs_train::ppo::update)", r"limbs_train::ppo::update\b"),
-    ("  backward (burn autodiff backward)", r"burn_autodiff::.*backward"),
+    ("  backward (burn autodiff backward, before the fused path)", r"burn_autodiff::.*backward"),
+    ("  fused forward (FlatPolicy::forward)", r"limbs_policy::fused::network::<impl limbs_policy::fused::params::FlatPolicy>::forward\b"),
+    ("  fused backward (FlatPolicy::backward)", r"limbs_policy::fused::network::<impl limbs_policy::fused::params::FlatPolicy>::backward\b"),
+    ("  RMSProp step", r"limbs_train::optim::RmsProp::step\b"),
     ("rollout (Collector::collect)", r"limbs_train::rollout::Collector::collect\b"),
     ("  physics step (VecEnv::step)", r"limbs_sim::vec_env::VecEnv::step\b"),
     ("  inference (Agent::act_rows)", r"limbs_policy::agent::Agent::act_rows\b"),
@@ -46,12 +49,14 @@ for label, pat in [
 
 groups = [
     ("Rapier, parry, nalgebra (physics)", r"rapier|parry|nalgebra|simba"),
-    ("gemm (matrix products)", r"gemm"),
+    ("matrix products: the fused path's AVX-512 kernel", r"limbs_policy::fused::linalg"),
+    ("matrix products: the gemm crate", r"gemm"),
     ("burn autodiff (graph, bookkeeping)", r"burn_autodiff"),
     ("burn-flex kernels and tensor plumbing", r"burn_flex|burn_backend|burn_tensor|burn_std|burn_dispatch|burn_ir|macerator|burn_nn|burn_optim|burn_core"),
     ("memcpy / memset", r"mem(cpy|move|set)|__memmove|__memset"),
     ("allocator (mimalloc, malloc)", r"\bmi_|mimalloc|_mi_|malloc|free\b|realloc"),
-    ("limbs (our crates)", r"limbs_"),
+    ("limbs_sim (the arena's own layer)", r"limbs_sim"),
+    ("limbs (our other crates)", r"limbs_"),
     ("hash maps (hashbrown)", r"hashbrown|hash"),
 ]
 total = {g: 0.0 for g, _ in groups}

@@ -2,8 +2,11 @@
 //!
 //! One step = every limb acting (random torques, random link/unlink), sensors and rewards
 //! included, with episode resets when they fall due. The peer is a bare Rapier world of
-//! the same scene (same ground boxes, capsules and solver settings) stepped with random
-//! torques only: the gap between the two is the cost of this crate's layer.
+//! the same ground, capsules and solver settings stepped with random torques only (limbs
+//! lying apart, no docks, no joints). "Rapier's share" is the time our step spends inside
+//! Rapier's own step (`Env::physics_time`): the rest is this crate's layer (docking,
+//! sensors, rewards, observations). The peer's gap is mostly Rapier's own extra work on the
+//! arena's scene (joints, pulling docks, limb-limb contacts), not our layer.
 
 use std::time::Instant;
 
@@ -39,10 +42,19 @@ pub struct BenchArgs {
     /// Skip the bare-Rapier peer.
     #[arg(long)]
     no_peer: bool,
-    /// Also time the learning side: DGN inference over a batch and one PPO
-    /// forward + backward + RMSProp step over 2048 env steps x 6 limbs.
+    /// Also time the learning side: inference over a batch and a forward + backward +
+    /// RMSProp step, fused against burn, and the full PPO update at each thread count.
     #[arg(long)]
     learning: bool,
+    /// With --learning: also write the full update's rollout (raw little-endian arrays and
+    /// `meta.json`) to this folder, for the PyTorch reference (`bench/pytorch/dgn_update.py`).
+    #[arg(long, value_name = "DIR")]
+    dump_rollout: Option<std::path::PathBuf>,
+    /// Also write each measured scenario's scene (ground boxes, limbs, spawn poses, solver
+    /// settings) as `<DIR>/<scenario>.json`, for the MuJoCo reference
+    /// (`bench/mujoco/arena.py`).
+    #[arg(long, value_name = "DIR")]
+    dump_scenes: Option<std::path::PathBuf>,
     /// Config overrides applied to every measured scenario (and its peer), e.g.
     /// `--set world.substeps=4`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -61,7 +73,9 @@ fn fastest(mut v: Vec<f64>) -> (f64, f64) {
     (v[0], v[v.len() / 2])
 }
 
-fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<f64> {
+/// Env steps per second over `steps` random-action steps, and the share of that time spent
+/// inside Rapier's own step.
+fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<(f64, f64)> {
     let mut ctl = RandomController::new(seed);
     let mut actions = vec![LimbAction::default(); env.num_limbs()];
     for _ in 0..500 {
@@ -70,6 +84,7 @@ fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<f64> {
             env.reset(None);
         }
     }
+    let physics0 = env.physics_time();
     let t0 = Instant::now();
     for _ in 0..steps {
         ctl.act(env, &mut actions);
@@ -78,7 +93,9 @@ fn env_steps_per_second(env: &mut Env, steps: usize, seed: u64) -> Result<f64> {
             env.reset(None);
         }
     }
-    Ok(steps as f64 / t0.elapsed().as_secs_f64())
+    let wall = t0.elapsed().as_secs_f64();
+    let physics = (env.physics_time() - physics0).as_secs_f64();
+    Ok((steps as f64 / wall, physics / wall))
 }
 
 fn bare_rapier_steps_per_second(
@@ -154,13 +171,44 @@ fn sample_graphs(envs: usize, seed: u64) -> Result<(Vec<f32>, Vec<i32>)> {
     Ok((v.observations().to_vec(), parents))
 }
 
-fn learning_bench(repeats: usize) -> Result<()> {
+/// A real rollout for the learning benchmarks: `steps_per_env` steps of a fresh DGN agent
+/// in 16 `standup` arenas (2048 env steps × 6 limbs at 128).
+fn sample_rollout(
+    kind: limbs_policy::PolicyKind,
+    steps_per_env: usize,
+) -> Result<(limbs_policy::FlatPolicy, limbs_train::rollout::Rollout)> {
+    use limbs_policy::{cpu, ActionMode, Agent, FlatPolicy, Policy, PolicyConfig, RunningMeanStd};
+    use limbs_train::reward_scale::RewardScaler;
+    let cfg = scenario::load("standup")?;
+    let envs = VecEnv::new(cfg, 16, 7, 1)?;
+    let policy = FlatPolicy::from_policy(&Policy::new(
+        kind,
+        &PolicyConfig::default(),
+        limbs_sim::OBS_DIM,
+        6,
+        0,
+        &cpu(),
+    )?);
+    let agent = Agent::new(
+        policy.clone(),
+        RunningMeanStd::new(limbs_sim::OBS_DIM),
+        ActionMode::Sampled,
+    );
+    let mut c =
+        limbs_train::rollout::Collector::new(envs, agent, RewardScaler::new(96, 0.99), true, 0.99);
+    // Warm the normaliser and let assemblies form before the measured rollout.
+    c.collect(64)?;
+    Ok((policy, c.collect(steps_per_env)?))
+}
+
+fn learning_bench(repeats: usize, threads: &[usize], dump: Option<&std::path::Path>) -> Result<()> {
     use burn::optim::GradientsParams;
     use burn::prelude::*;
-    use limbs_policy::{cpu, LevelPlan, Policy, PolicyConfig, PolicyKind};
-    println!("\nLearning side (burn 0.22.1 on the flex CPU backend), best of {repeats}\n");
-    println!("| measurement | rows | ms (best) | ms (median) |");
-    println!("|---|---|---|---|");
+    use limbs_policy::{cpu, FlatPolicy, LevelPlan, Policy, PolicyConfig, PolicyKind, Workspace};
+    use limbs_train::optim::RmsProp;
+    println!("\nLearning side: the fused path (limbs_policy::fused) against burn 0.22.1 on its flex CPU backend, best of {repeats}\n");
+    println!("| measurement | rows | burn ms (best) | fused ms (best) | fused ms (median) | burn / fused |");
+    println!("|---|---|---|---|---|---|");
     for kind in [PolicyKind::Dgn, PolicyKind::Monolithic] {
         let name = kind.name();
         // Inference: 16 arenas x 6 limbs with message passing.
@@ -174,7 +222,10 @@ fn learning_bench(repeats: usize) -> Result<()> {
             0,
             &device,
         )?;
-        let mut times = Vec::new();
+        let flat = FlatPolicy::from_policy(&policy);
+        let mut burn_times = Vec::new();
+        let mut fused_times = Vec::new();
+        let mut ws = Workspace::new();
         for _ in 0..repeats.max(3) * 20 {
             let t0 = Instant::now();
             let plan = LevelPlan::from_parents(&parents).to_device(&device);
@@ -182,14 +233,21 @@ fn learning_bench(repeats: usize) -> Result<()> {
                 TensorData::new(obs.clone(), [96, limbs_sim::OBS_DIM]),
                 &device,
             );
-            let out = policy.forward(x, &plan).into_data();
-            std::hint::black_box(out);
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            std::hint::black_box(policy.forward(x, &plan).into_data());
+            burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
+            let t0 = Instant::now();
+            std::hint::black_box(flat.forward(&obs, &parents, &mut ws));
+            fused_times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        let (best, med) = fastest(times);
-        println!("| {name} inference, 16 arenas x 6 limbs (graph upload included) | 96 | {best:.3} | {med:.3} |");
-        // Training step over 2048 env steps x 6 limbs.
+        let (b, _) = fastest(burn_times);
+        let (f, fm) = fastest(fused_times);
+        println!(
+            "| {name} inference, 16 arenas x 6 limbs | 96 | {b:.3} | {f:.4} | {fm:.4} | {:.1}x |",
+            b / f
+        );
+        // One forward + backward + RMSProp step over a whole 2048-step rollout as one batch.
         let (obs, parents) = sample_graphs(2048, 2)?;
+        let rows = parents.len();
         let ad = cpu().autodiff();
         let mut policy = Policy::new(
             kind,
@@ -199,10 +257,12 @@ fn learning_bench(repeats: usize) -> Result<()> {
             0,
             &ad,
         )?;
-        let mut optim = limbs_train::ppo::optimizer(&limbs_train::PpoConfig::default());
-        let rows = parents.len();
+        let mut optim = burn::optim::RmsPropConfig::new()
+            .with_momentum(0.0)
+            .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(0.5)))
+            .init();
         let plan = LevelPlan::from_parents(&parents).to_device(&ad);
-        let mut times = Vec::new();
+        let mut burn_times = Vec::new();
         for _ in 0..repeats.max(3) {
             let t0 = Instant::now();
             let x = Tensor::<2>::from_data(
@@ -213,11 +273,165 @@ fn learning_bench(repeats: usize) -> Result<()> {
             let loss = (out.clone() * out).mean();
             let grads = GradientsParams::from_grads(loss.backward(), &policy);
             policy = optim.step(3e-4, policy, grads);
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
+            burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        let (best, med) = fastest(times);
-        println!("| {name} forward + backward + RMSProp step, 2048 env steps x 6 limbs | {rows} | {best:.1} | {med:.1} |");
+        let mut flat = FlatPolicy::from_policy(&Policy::new(
+            kind,
+            &PolicyConfig::default(),
+            limbs_sim::OBS_DIM,
+            6,
+            0,
+            &cpu(),
+        )?);
+        let mut rms = RmsProp::new(&limbs_train::PpoConfig::default(), &flat.layout);
+        let mut grads = vec![0.0; flat.layout.len];
+        let mut fused_times = Vec::new();
+        for _ in 0..repeats.max(3) {
+            let t0 = Instant::now();
+            let out = flat.forward(&obs, &parents, &mut ws);
+            let d_out: Vec<f32> = out.iter().map(|&o| 2.0 * o / out.len() as f32).collect();
+            grads.fill(0.0);
+            flat.backward(&mut ws, &d_out, &mut grads);
+            rms.step(3e-4, &mut flat.values, &mut grads);
+            fused_times.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let (b, _) = fastest(burn_times);
+        let (f, fm) = fastest(fused_times);
+        println!("| {name} forward + backward + RMSProp step, 2048 env steps x 6 limbs in one batch | {rows} | {b:.1} | {f:.2} | {fm:.2} | {:.1}x |", b / f);
     }
+    // The full PPO update of the default config (4 epochs x 32 minibatches over a rollout
+    // of 2048 env steps x 6 limbs), as training runs it.
+    println!("\nFull PPO update (`ppo::update`, default config: 4 epochs x 32 minibatches of 64 env steps, {} shards each), DGN on a real 2048-step standup rollout; speed-up against the gemm crate on 1 thread\n", limbs_train::ppo::SHARDS);
+    println!("| kernel | threads | ms (best) | ms (median) | speed-up |");
+    println!("|---|---|---|---|---|");
+    let (policy, ro) = sample_rollout(PolicyKind::Dgn, 128)?;
+    let cfg = limbs_train::PpoConfig::default();
+    if let Some(dir) = dump {
+        dump_rollout(dir, &ro, &cfg)?;
+    }
+    use limbs_policy::fused::linalg::{kernel, set_kernel, Kernel};
+    let chosen = kernel();
+    let mut kernels = vec![Kernel::GemmCrate];
+    if Kernel::best() == Kernel::Avx512 {
+        kernels.push(Kernel::Avx512);
+    }
+    let mut base = None;
+    let mut rows = Vec::new();
+    for &t in threads {
+        let pool = (t > 1).then(|| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .expect("pool")
+        });
+        let mut times = vec![Vec::new(); kernels.len()];
+        // The kernels alternate within each repetition, so that both see the same machine.
+        for r in 0..repeats.max(3) {
+            for (kk, &kern) in kernels.iter().enumerate() {
+                set_kernel(kern);
+                let mut p = policy.clone();
+                let mut optim = RmsProp::new(&cfg, &p.layout);
+                let mut rng =
+                    <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(r as u64);
+                let t0 = Instant::now();
+                std::hint::black_box(limbs_train::ppo::update(
+                    &mut p,
+                    &mut optim,
+                    &ro,
+                    &cfg,
+                    3e-4,
+                    &mut rng,
+                    pool.as_ref(),
+                ));
+                times[kk].push(t0.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+        for (kk, &kern) in kernels.iter().enumerate() {
+            let (best, med) = fastest(times[kk].clone());
+            let b = *base.get_or_insert(best);
+            rows.push(format!(
+                "| {kern:?} | {t} | {best:.1} | {med:.1} | {:.2}x |",
+                b / best
+            ));
+        }
+    }
+    set_kernel(chosen);
+    for r in rows {
+        println!("{r}");
+    }
+    Ok(())
+}
+
+/// Writes `ro` for the PyTorch reference: one raw little-endian file per array (row-major,
+/// `[t][env][limb]`), the GAE advantages and returns, and `meta.json` with the shapes and
+/// the update's settings.
+fn dump_rollout(
+    dir: &std::path::Path,
+    ro: &limbs_train::rollout::Rollout,
+    cfg: &limbs_train::PpoConfig,
+) -> Result<()> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let adv = limbs_train::ppo::per_limb_advantages(ro, cfg);
+    let f32s = |name: &str, v: &[f32]| -> Result<()> {
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(dir.join(name), bytes).with_context(|| format!("writing {name}"))
+    };
+    f32s("obs.f32", &ro.obs)?;
+    f32s("torque.f32", &ro.torque)?;
+    f32s("link.f32", &ro.link)?;
+    f32s("unlink.f32", &ro.unlink)?;
+    f32s("log_prob.f32", &ro.log_prob)?;
+    f32s("value.f32", &ro.value)?;
+    f32s("advantages.f32", &adv.advantages)?;
+    f32s("returns.f32", &adv.returns)?;
+    let parents: Vec<u8> = ro.parents.iter().flat_map(|x| x.to_le_bytes()).collect();
+    std::fs::write(dir.join("parents.i32"), parents)?;
+    let p = limbs_policy::PolicyConfig::default();
+    let meta = serde_json::json!({
+        "steps": ro.steps, "envs": ro.envs, "limbs": ro.limbs, "obs_dim": limbs_sim::OBS_DIM,
+        "hidden": p.hidden, "layers": p.layers, "message_dim": p.message_dim,
+        "epochs": cfg.epochs, "minibatches": cfg.minibatches, "clip": cfg.clip,
+        "vf_coef": cfg.vf_coef, "ent_coef": cfg.ent_coef, "lr": cfg.lr,
+        "rmsprop_alpha": cfg.rmsprop_alpha, "rmsprop_eps": cfg.rmsprop_eps,
+        "max_grad_norm": cfg.max_grad_norm, "normalize_advantages": cfg.normalize_advantages,
+    });
+    std::fs::write(dir.join("meta.json"), serde_json::to_string_pretty(&meta)?)?;
+    Ok(())
+}
+
+/// Writes the first episode's scene of `cfg` (seed 0) as JSON: what the MuJoCo reference
+/// builds its model from.
+fn dump_scene(dir: &std::path::Path, name: &str, cfg: &limbs_sim::EnvConfig) -> Result<()> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let env = Env::new(cfg.clone(), 0)?;
+    let boxes: Vec<_> = env
+        .terrain()
+        .boxes()
+        .iter()
+        .map(|b| serde_json::json!({"min": b.min, "max": b.max, "friction": cfg.world.friction * b.friction_factor}))
+        .collect();
+    let spawn: Vec<_> = env
+        .limb_states()
+        .iter()
+        .map(|s| serde_json::json!({"position": s.position, "orientation_xyzw": s.orientation}))
+        .collect();
+    let l = &cfg.limb;
+    let scene = serde_json::json!({
+        "scenario": name,
+        "dt": cfg.world.dt, "solver_iterations": cfg.world.substeps, "gravity": cfg.world.gravity,
+        "friction": cfg.world.friction,
+        "limb": {"length": l.length, "radius": l.radius, "mass": l.mass, "max_torque": l.max_torque,
+                 "max_angular_speed": l.max_angular_speed, "magnet_range": l.magnet_range * l.length},
+        "morphology": format!("{:?}", cfg.episode.morphology),
+        "max_steps": cfg.episode.max_steps,
+        "boxes": boxes,
+        "limbs": spawn,
+    });
+    let path = dir.join(format!("{name}.json"));
+    std::fs::write(&path, serde_json::to_string_pretty(&scene)?)
+        .with_context(|| format!("writing {}", path.display()))?;
     Ok(())
 }
 
@@ -227,8 +441,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "limbs bench: {} measured steps x {} repeats, release build, one thread unless stated\n",
         args.steps, args.repeats
     );
-    println!("| scenario | limbs | limbs env steps/s (best) | (median) | bare Rapier steps/s (best) | limbs / bare |");
-    println!("|---|---|---|---|---|---|");
+    println!("| scenario | limbs | limbs env steps/s (best) | (median) | Rapier's share of our step | bare Rapier steps/s (best) | limbs / bare |");
+    println!("|---|---|---|---|---|---|---|");
     if !args.overrides.is_empty() {
         println!("overrides: {}\n", args.overrides.join(" "));
     }
@@ -236,11 +450,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         let cfg = scenario::load(name)?.with_overrides(&args.overrides)?;
         let n = cfg.episode.num_limbs;
         let mut ours = Vec::new();
+        let mut shares = Vec::new();
         for r in 0..args.repeats {
             let mut env = Env::new(cfg.clone(), r as u64)?;
-            ours.push(env_steps_per_second(&mut env, args.steps, r as u64)?);
+            let (rate, share) = env_steps_per_second(&mut env, args.steps, r as u64)?;
+            ours.push(rate);
+            shares.push(share);
         }
         let (best, median) = summarize(ours);
+        let (_, share) = summarize(shares);
+        if let Some(dir) = &args.dump_scenes {
+            dump_scene(dir, name, &cfg)?;
+        }
         let (peer, ratio) = if args.no_peer {
             ("-".to_string(), "-".to_string())
         } else {
@@ -251,7 +472,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             let (pb, _) = summarize(bare);
             (format!("{pb:.0}"), format!("{:.2}", best / pb))
         };
-        println!("| {name} | {n} | {best:.0} | {median:.0} | {peer} | {ratio} |");
+        println!(
+            "| {name} | {n} | {best:.0} | {median:.0} | {:.0} % | {peer} | {ratio} |",
+            share * 100.0
+        );
     }
     println!(
         "\nBatch scaling: {} x `standup` environments in one VecEnv, env steps/s summed over the batch\n",
@@ -288,7 +512,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         println!("| {t} | {best:.0} | {:.2}x |", best / b);
     }
     if args.learning {
-        learning_bench(args.repeats)?;
+        learning_bench(args.repeats, &args.threads, args.dump_rollout.as_deref())?;
     }
     Ok(())
 }

@@ -32,6 +32,11 @@ pub struct TrainArgs {
     /// refused).
     #[arg(long, conflicts_with = "resume")]
     overwrite: bool,
+    /// Stop once the run has done N updates in all (a resumed run counts those before it),
+    /// with a checkpoint there, as if killed: `--resume` continues it on the same schedule
+    /// (the learning rate still decays over `total_steps`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    stop_after_updates: Option<u64>,
     /// Hide the progress bar.
     #[arg(long)]
     quiet: bool,
@@ -47,7 +52,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         command_line: std::env::args().collect::<Vec<_>>().join(" "),
         overwrite: args.overwrite,
         progress: !args.quiet,
-        stop_after_updates: None,
+        stop_after_updates: args.stop_after_updates.map(|n| n as usize),
     };
     let s = if let Some(dir) = &args.resume {
         if !args.overrides.is_empty()

@@ -152,8 +152,10 @@ fn mutate(seed: &[u8], t: &Target) -> Vec<u8> {
 /// in its training arena.
 fn exercise(loaded: limbs_train::Loaded, path: &Path) {
     let cfg = loaded.meta.config.clone();
-    if let Some(bytes) = loaded.optimizer.clone() {
-        let _ = restore_optimizer(limbs_train::ppo::optimizer(&cfg.ppo), bytes, path);
+    if let Some(saved) = &loaded.optimizer {
+        let layout = limbs_policy::FlatPolicy::from_policy(&loaded.policy).layout;
+        let mut optim = limbs_train::optim::RmsProp::new(&cfg.ppo, &layout);
+        let _ = restore_optimizer(&mut optim, saved, &loaded.policy, path);
     }
     let Ok(env) = loaded.training_scenario() else {
         return;

@@ -8,16 +8,15 @@
 //! Rows are limbs: row `e·N + i` is limb i of environment e, observations are raw (the
 //! arena's units, [`OBS_DIM`] per row) and parent arrays are environment-local (−1: root).
 
-use burn::prelude::*;
 use limbs_sim::controllers::Controller;
-use limbs_sim::{Env, LimbAction, OBS_DIM};
+use limbs_sim::{Env, LimbAction};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::dist::{sample, Sample};
 use crate::model::VALUE;
 use crate::normalize::{RunningMeanStd, OBS_CLIP};
-use crate::{LevelPlan, Policy, OUT_DIM};
+use crate::{FlatPolicy, Policy, Workspace, OUT_DIM};
 
 /// How an agent turns the action distribution into actions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,12 +34,13 @@ const ACTION_STREAM_SALT: u64 = 0xE7A1;
 /// A policy acting on raw observations: normalise, pass messages along the assembly
 /// graph, sample.
 pub struct Agent {
-    policy: Policy,
+    policy: FlatPolicy,
     obs_rms: RunningMeanStd,
     log_std: [f32; 3],
     mode: ActionMode,
     rng: ChaCha8Rng,
-    device: Device,
+    ws: Workspace,
+    global_parents: Vec<i32>,
     normed: Vec<f32>,
     samples: Vec<Sample>,
     parents: Vec<i32>,
@@ -48,18 +48,17 @@ pub struct Agent {
 }
 
 impl Agent {
-    /// An agent acting with `policy` (on the CPU inference device) on observations
-    /// normalised by `obs_rms`; its sampling stream starts from seed 0 until
-    /// [`Controller::reset`] or [`Agent::set_rng`].
-    pub fn new(policy: Policy, obs_rms: RunningMeanStd, mode: ActionMode) -> Self {
-        let log_std = log_std_of(&policy);
+    /// An agent acting with `policy` on observations normalised by `obs_rms`; its sampling
+    /// stream starts from seed 0 until [`Controller::reset`] or [`Agent::set_rng`].
+    pub fn new(policy: FlatPolicy, obs_rms: RunningMeanStd, mode: ActionMode) -> Self {
         Self {
+            log_std: policy.log_std(),
             policy,
             obs_rms,
-            log_std,
             mode,
             rng: ChaCha8Rng::seed_from_u64(0),
-            device: crate::cpu(),
+            ws: Workspace::new(),
+            global_parents: Vec::new(),
             normed: Vec::new(),
             samples: Vec::new(),
             parents: Vec::new(),
@@ -67,15 +66,22 @@ impl Agent {
         }
     }
 
+    /// An agent acting with a burn [`Policy`] (a loaded checkpoint's), converted to the
+    /// fused representation.
+    pub fn from_policy(policy: &Policy, obs_rms: RunningMeanStd, mode: ActionMode) -> Self {
+        Self::new(FlatPolicy::from_policy(policy), obs_rms, mode)
+    }
+
     /// The policy it acts with.
-    pub fn policy(&self) -> &Policy {
+    pub fn policy(&self) -> &FlatPolicy {
         &self.policy
     }
 
-    /// Replaces the policy (a training run's weights after an update).
-    pub fn set_policy(&mut self, policy: Policy) {
-        self.log_std = log_std_of(&policy);
-        self.policy = policy;
+    /// Replaces the policy's parameters with `values` (a training run's weights after an
+    /// update; the same layout).
+    pub fn set_parameters(&mut self, values: &[f32]) {
+        self.policy.values.copy_from_slice(values);
+        self.log_std = self.policy.log_std();
     }
 
     /// The observation statistics.
@@ -115,10 +121,13 @@ impl Agent {
         actions: &mut [LimbAction],
     ) -> &[Sample] {
         self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut self.normed);
-        let out = forward_rows(&self.policy, &self.normed, parents, limbs, &self.device);
+        global_parents(parents, limbs, &mut self.global_parents);
+        let out = self
+            .policy
+            .forward(&self.normed, &self.global_parents, &mut self.ws);
         let deterministic = self.mode == ActionMode::Deterministic;
         sample(
-            &out,
+            out,
             &self.log_std,
             deterministic,
             &mut self.rng,
@@ -141,10 +150,12 @@ impl Agent {
 
     /// Value estimates (one per row) of raw observations, without acting or updating the
     /// statistics.
-    pub fn values(&self, raw_obs: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
+    pub fn values(&mut self, raw_obs: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
         let mut normed = Vec::new();
         self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut normed);
-        forward_rows(&self.policy, &normed, parents, limbs, &self.device)
+        global_parents(parents, limbs, &mut self.global_parents);
+        self.policy
+            .forward(&normed, &self.global_parents, &mut self.ws)
             .chunks_exact(OUT_DIM)
             .map(|row| row[VALUE])
             .collect()
@@ -157,7 +168,8 @@ impl Controller for Agent {
     }
 
     fn required_limbs(&self) -> Option<usize> {
-        (self.policy.num_limbs() != 0).then_some(self.policy.num_limbs())
+        let n = self.policy.layout.num_limbs;
+        (n != 0).then_some(n)
     }
 
     fn act(&mut self, env: &Env, actions: &mut [LimbAction]) {
@@ -185,43 +197,14 @@ impl Controller for Agent {
     }
 }
 
-/// Evaluates `policy` on normalised observations of whole environments (`rows × OBS_DIM`)
-/// with env-local parent arrays of `limbs` each; returns `rows × OUT_DIM`.
-fn forward_rows(
-    policy: &Policy,
-    obs: &[f32],
-    parents: &[i32],
-    limbs: usize,
-    device: &Device,
-) -> Vec<f32> {
-    let rows = parents.len();
-    let global: Vec<i32> = parents
-        .iter()
-        .enumerate()
-        .map(|(r, &p)| {
-            if p < 0 {
-                -1
-            } else {
-                (r / limbs * limbs) as i32 + p
-            }
-        })
-        .collect();
-    let plan = LevelPlan::from_parents(&global).to_device(device);
-    let x = Tensor::<2>::from_data(TensorData::new(obs.to_vec(), [rows, OBS_DIM]), device);
-    policy
-        .forward(x, &plan)
-        .into_data()
-        .try_to_vec::<f32>()
-        .expect("f32 outputs")
-}
-
-/// The torque log-std of a policy, on the CPU.
-fn log_std_of(policy: &Policy) -> [f32; 3] {
-    let v = policy
-        .log_std
-        .val()
-        .into_data()
-        .try_to_vec::<f32>()
-        .expect("f32");
-    [v[0], v[1], v[2]]
+/// Batch-wide parent rows from environment-local ones (`limbs` rows per environment).
+fn global_parents(parents: &[i32], limbs: usize, out: &mut Vec<i32>) {
+    out.clear();
+    out.extend(parents.iter().enumerate().map(|(r, &p)| {
+        if p < 0 {
+            -1
+        } else {
+            (r / limbs * limbs) as i32 + p
+        }
+    }));
 }

@@ -9,6 +9,8 @@
 //!   `dgn-static` and `monolithic-fixed` baselines.
 //! * [`plan`] — the assembly forests of a batch cut into depth levels, so that messages
 //!   are passed level by level, batched across every tree of every environment.
+//! * [`fused`] — the fast path: a policy as one flat parameter vector with a fused
+//!   forward and backward pass ([`FlatPolicy`]), used for training and acting.
 //! * [`dist`] — the action distribution (Gaussian torques, Bernoulli link/unlink).
 //! * [`checkpoint`] — named tensors for safetensors files.
 //! * [`Method`] — what the paper compares: a network kind on a body (self-assembling or a
@@ -21,12 +23,14 @@
 pub mod agent;
 pub mod checkpoint;
 pub mod dist;
+pub mod fused;
 pub mod method;
 pub mod model;
 pub mod normalize;
 pub mod plan;
 
 pub use agent::{ActionMode, Agent};
+pub use fused::{FlatPolicy, Workspace};
 pub use method::{Body, Method};
 pub use model::{Policy, PolicyConfig, PolicyKind, OUT_DIM};
 pub use normalize::{RunningMeanStd, OBS_CLIP};

@@ -369,6 +369,11 @@ impl Policy {
         self.obs_dim
     }
 
+    /// Message length.
+    pub fn message_dim(&self) -> usize {
+        self.message_dim
+    }
+
     /// Evaluates the policy on `obs` (`[rows, obs_dim]`) with the batch's graph `plan`;
     /// returns `[rows, OUT_DIM]` in row order.
     ///

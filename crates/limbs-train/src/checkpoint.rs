@@ -1,6 +1,8 @@
 //! Checkpoints: one safetensors file holding the policy's tensors (`policy.*`, f32), the
 //! observation normaliser (`obs_rms.mean`, `obs_rms.var`, f64), the RMSProp state
-//! (`optimizer`, the bytes of burn's optimiser record) and, in the header metadata under
+//! (`optimizer.square_avg.<tensor>`, f32, one per policy tensor; checkpoints written before
+//! the fused update hold `optimizer`, the bytes of burn's optimiser record, which still
+//! load) and, in the header metadata under
 //! `limbs`, a JSON document with the config, the resolved scenario, counters, the remaining
 //! state and a SHA-256 of every tensor's bytes (checked on load, so a corrupted file is an
 //! error, not a model). Written to a temporary file and renamed, so a checkpoint on disk is
@@ -9,14 +11,14 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
-use limbs_policy::checkpoint::{export_policy, import_policy, NamedTensor};
-use limbs_policy::{ActionMode, Agent, Policy, RunningMeanStd};
+use limbs_policy::checkpoint::{import_policy, NamedTensor};
+use limbs_policy::{ActionMode, Agent, FlatPolicy, Policy, RunningMeanStd};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
+use crate::optim::RmsProp;
 use crate::reward_scale::RewardScaler;
 use crate::rollout::CollectorState;
 use crate::{io_err, TrainError};
@@ -126,8 +128,8 @@ pub fn tensor_digest<'a>(tensors: impl IntoIterator<Item = (&'a str, TensorView<
 /// that a diverged run never replaces its last good checkpoint.
 pub fn save(
     path: &Path,
-    policy: &Policy,
-    optim: Option<&ModuleOptimizer>,
+    policy: &FlatPolicy,
+    optim: Option<&RmsProp>,
     obs_rms: &RunningMeanStd,
     meta: &CheckpointMeta,
     resume: Option<&ResumeState>,
@@ -137,7 +139,7 @@ pub fn save(
         path: path.display().to_string(),
         message: format!("not written: {m}"),
     };
-    let tensors = export_policy(policy);
+    let tensors = policy.named();
     if let Some(t) = tensors
         .iter()
         .find(|t| t.data.iter().any(|v| !v.is_finite()))
@@ -174,12 +176,14 @@ pub fn save(
         f64_bytes(&obs_rms.var),
     ));
     if let Some(o) = optim {
-        let bytes = o.into_bytes().map_err(|e| TrainError::Checkpoint {
-            path: path.display().to_string(),
-            message: format!("optimiser state: {e:?}"),
-        })?;
-        let bytes = bytes.to_vec();
-        owned.push(("optimizer".into(), Dtype::U8, vec![bytes.len()], bytes));
+        for (name, range, shape) in &policy.layout.tensors {
+            owned.push((
+                format!("{SQUARE_AVG}{name}"),
+                Dtype::F32,
+                shape.clone(),
+                f32_bytes(&o.square_avg[range.clone()]),
+            ));
+        }
     }
     if let Some(r) = resume {
         let c = &r.collector;
@@ -234,14 +238,27 @@ pub fn save(
     written
 }
 
+/// Prefix of the RMSProp averages' tensors (`optimizer.square_avg.main.layers.0.weight`).
+const SQUARE_AVG: &str = "optimizer.square_avg.";
+
+/// The optimiser state a checkpoint holds.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SavedOptimizer {
+    /// RMSProp's running mean of squared gradients, per policy tensor (by its name).
+    SquareAvg(Vec<NamedTensor>),
+    /// A checkpoint written before the fused update: the bytes of burn's optimiser record,
+    /// whose tensors are keyed by burn parameter ids.
+    BurnRecord(Vec<u8>),
+}
+
 /// A loaded checkpoint.
 pub struct Loaded {
     /// The policy, on the requested device.
     pub policy: Policy,
     /// Observation statistics.
     pub obs_rms: RunningMeanStd,
-    /// Optimiser state bytes, if saved.
-    pub optimizer: Option<Vec<u8>>,
+    /// Optimiser state, if saved.
+    pub optimizer: Option<SavedOptimizer>,
     /// The rest.
     pub meta: CheckpointMeta,
     /// The state for an exact resume, when the checkpoint holds one.
@@ -281,7 +298,7 @@ impl Loaded {
 
     /// The model as an acting agent (its sampling stream set by `Controller::reset`).
     pub fn into_agent(self, mode: ActionMode) -> Agent {
-        Agent::new(self.policy, self.obs_rms, mode)
+        Agent::from_policy(&self.policy, self.obs_rms, mode)
     }
 }
 
@@ -416,8 +433,21 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
         device,
     )?;
     import_policy(&mut policy, &named, device).map_err(|e| err(e.to_string()))?;
+    let mut square_avg = Vec::new();
+    for (name, t) in st.tensors() {
+        if let Some(short) = name.strip_prefix(SQUARE_AVG) {
+            square_avg.push(NamedTensor {
+                name: short.to_string(),
+                shape: t.shape().to_vec(),
+                data: values(&name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
+            });
+        }
+    }
     let optimizer = match st.tensor("optimizer") {
-        Ok(_) => Some(read(&st, "optimizer", Dtype::U8, u8::from_le_bytes).map_err(err)?),
+        Ok(_) => Some(SavedOptimizer::BurnRecord(
+            read(&st, "optimizer", Dtype::U8, u8::from_le_bytes).map_err(err)?,
+        )),
+        Err(_) if !square_avg.is_empty() => Some(SavedOptimizer::SquareAvg(square_avg)),
         Err(_) => None,
     };
     let resume = match &meta.resume {
@@ -491,16 +521,99 @@ pub fn load_model(path: &Path) -> Result<Loaded, TrainError> {
     load(&file, &limbs_policy::cpu())
 }
 
-/// Restores optimiser state saved by [`save`].
+/// Restores the optimiser state of a checkpoint into `optim`, built for `policy` (the
+/// checkpoint's own policy, whose parameter ids key a burn record).
 pub fn restore_optimizer(
-    optim: ModuleOptimizer,
-    bytes: Vec<u8>,
+    optim: &mut RmsProp,
+    saved: &SavedOptimizer,
+    policy: &Policy,
     path: &Path,
-) -> Result<ModuleOptimizer, TrainError> {
-    optim
-        .from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes))
-        .map_err(|e| TrainError::Checkpoint {
-            path: path.display().to_string(),
-            message: format!("optimiser state: {e:?}"),
-        })
+) -> Result<(), TrainError> {
+    let err = |m: String| TrainError::Checkpoint {
+        path: path.display().to_string(),
+        message: format!("optimiser state: {m}"),
+    };
+    let layout = FlatPolicy::from_policy(policy).layout;
+    let found: Vec<(String, Vec<f32>)> = match saved {
+        SavedOptimizer::SquareAvg(tensors) => tensors
+            .iter()
+            .map(|t| (t.name.clone(), t.data.clone()))
+            .collect(),
+        SavedOptimizer::BurnRecord(bytes) => burn_record_square_avgs(bytes, policy).map_err(err)?,
+    };
+    let mut state = vec![0.0f32; layout.len];
+    for (name, range, _) in &layout.tensors {
+        let Some((_, data)) = found.iter().find(|(n, _)| n == name) else {
+            // burn keeps no state for a parameter that never had a gradient: zero averages.
+            if matches!(saved, SavedOptimizer::BurnRecord(_)) {
+                continue;
+            }
+            return Err(err(format!("no average for `{name}`")));
+        };
+        if data.len() != range.len() {
+            return Err(err(format!(
+                "`{name}` has {} averages, the policy {} parameters",
+                data.len(),
+                range.len()
+            )));
+        }
+        if let Some(v) = data.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+            return Err(err(format!(
+                "`{name}` holds {v}; a mean of squares is finite and >= 0"
+            )));
+        }
+        state[range.clone()].copy_from_slice(data);
+    }
+    optim.square_avg = state;
+    Ok(())
+}
+
+/// The square averages of a burn RMSProp record (`<param id>.square_avg.square_avg`), by
+/// the policy tensor names those ids belong to.
+fn burn_record_square_avgs(
+    bytes: &[u8],
+    policy: &Policy,
+) -> Result<Vec<(String, Vec<f32>)>, String> {
+    let ids = policy_param_ids(policy);
+    let reader = burn_pack::Reader::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| format!("{e:?}"))?;
+    let mut out = Vec::new();
+    for t in reader.into_tensors().map_err(|e| format!("{e:?}"))? {
+        let Some(id) = t.param_id else { continue };
+        if !t.name.ends_with("square_avg.square_avg") {
+            continue;
+        }
+        let Some((name, _)) = ids.iter().find(|(_, i)| *i == id) else {
+            continue;
+        };
+        let raw = t.to_bytes().map_err(|e| format!("{e:?}"))?;
+        if raw.len() % 4 != 0 {
+            return Err(format!("`{name}`: {} bytes is not f32s", raw.len()));
+        }
+        let data = raw
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        out.push((name.clone(), data));
+    }
+    Ok(out)
+}
+
+/// Every parameter's checkpoint name with its burn parameter id.
+fn policy_param_ids(policy: &Policy) -> Vec<(String, u64)> {
+    let mut out = Vec::new();
+    let mut mlp = |prefix: &str, m: &limbs_policy::model::Mlp| {
+        for (k, l) in m.layers.iter().enumerate() {
+            out.push((format!("{prefix}.layers.{k}.weight"), l.weight.id.val()));
+            if let Some(b) = &l.bias {
+                out.push((format!("{prefix}.layers.{k}.bias"), b.id.val()));
+            }
+        }
+    };
+    mlp("main", &policy.main);
+    if let Some(up) = &policy.up {
+        mlp("up", up);
+    }
+    out.push(("log_std".into(), policy.log_std.id.val()));
+    out
 }

@@ -12,6 +12,7 @@ pub mod config;
 pub mod gae;
 pub mod loss;
 pub mod metrics;
+pub mod optim;
 pub mod ppo;
 pub mod reward_scale;
 pub mod rollout;

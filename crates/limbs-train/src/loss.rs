@@ -4,6 +4,11 @@
 //! `loss = −E[min(ρ·A, clip(ρ, 1 ± ε)·A)] + c_v · ½·E[max((V − R)², (V_clip − R)²)] − c_e · E[H]`
 //! with `ρ = exp(log π − log π_old)`: per limb row (`per_limb`), or per environment step with
 //! the joint log-ratio summed over its limbs and the step's advantage (`joint`, Algorithm 2).
+//!
+//! [`loss_gradient`] is what training runs: the loss's terms and its gradient with respect
+//! to the policy outputs and the torque log-std, in closed form, over plain slices (a shard
+//! of a minibatch at a time). [`ppo_loss`] is the same loss on burn tensors, differentiated
+//! by burn's autodiff: the reference the tests hold the closed form to.
 
 use burn::prelude::*;
 use limbs_policy::dist::{entropy, log_prob};
@@ -11,7 +16,198 @@ use limbs_policy::model::VALUE;
 
 use crate::config::{AdvantageMode, PpoConfig};
 
-/// One minibatch as tensors: `steps` environment steps of `limbs` rows each, row-major.
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+fn softplus(x: f32) -> f32 {
+    x.max(0.0) + (-x.abs()).exp().ln_1p()
+}
+
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// Some rows of a minibatch (whole environment steps, `steps × limbs` rows, row-major) as
+/// slices: what was sampled and what the update aims at.
+#[derive(Debug, Clone, Copy)]
+pub struct RowBatch<'a> {
+    /// Environment steps.
+    pub steps: usize,
+    /// Limbs per step.
+    pub limbs: usize,
+    /// Stored (unclamped) torques, `rows × 3`.
+    pub torque: &'a [f32],
+    /// Link decisions 0/1, per row.
+    pub link: &'a [f32],
+    /// Unlink decisions 0/1, per row.
+    pub unlink: &'a [f32],
+    /// Log-probabilities at sampling time, per row.
+    pub old_log_prob: &'a [f32],
+    /// Value estimates at sampling time, per row.
+    pub old_value: &'a [f32],
+    /// Advantages per row (in `joint` mode the step's advantage on each of its rows).
+    pub advantages: &'a [f32],
+    /// Returns (value targets), per row.
+    pub returns: &'a [f32],
+}
+
+/// The loss terms summed over some rows; dividing by the minibatch's counts gives the
+/// means [`LossTerms`] holds.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LossSums {
+    /// Σ −min(ρ·A, clip(ρ)·A) over ratios (rows, or steps in `joint` mode).
+    pub policy: f64,
+    /// Σ ½·max((V − R)², (V_clip − R)²) over rows.
+    pub value: f64,
+    /// Σ H over rows.
+    pub entropy: f64,
+    /// Σ (ρ − 1) − ln ρ over ratios.
+    pub approx_kl: f64,
+    /// Ratios outside 1 ± clip.
+    pub clipped: f64,
+}
+
+impl std::ops::AddAssign for LossSums {
+    fn add_assign(&mut self, o: Self) {
+        self.policy += o.policy;
+        self.value += o.value;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.clipped += o.clipped;
+    }
+}
+
+/// How many rows and ratios the whole minibatch has: the loss is a mean over them, so a
+/// shard's gradient is scaled by the minibatch's counts, not its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MinibatchCounts {
+    /// Rows (limb-steps).
+    pub rows: usize,
+    /// Ratios: rows in `per_limb` mode, environment steps in `joint` mode.
+    pub ratios: usize,
+}
+
+/// The PPO loss of `batch` under the policy outputs `out` (`rows × OUT_DIM`) and the torque
+/// log-std `log_std`: fills `d_out` with ∂loss/∂out (`rows × OUT_DIM`) and returns
+/// ∂loss/∂log_std and the sums of the terms. The loss is the minibatch mean (`counts`), so
+/// the gradients of the shards of a minibatch add up to the minibatch's gradient.
+pub fn loss_gradient(
+    out: &[f32],
+    log_std: [f32; 3],
+    batch: &RowBatch,
+    counts: MinibatchCounts,
+    cfg: &PpoConfig,
+    d_out: &mut Vec<f32>,
+) -> ([f32; 3], LossSums) {
+    use limbs_policy::model::{LINK, OUT_DIM, UNLINK};
+    let rows = batch.steps * batch.limbs;
+    assert_eq!(out.len(), rows * OUT_DIM, "outputs: rows × OUT_DIM");
+    d_out.clear();
+    d_out.resize(rows * OUT_DIM, 0.0);
+    let sigma = log_std.map(f32::exp);
+    let clip = cfg.clip as f32;
+    // Log-probabilities of the stored actions.
+    let mut lp = Vec::with_capacity(rows);
+    for r in 0..rows {
+        let o = &out[r * OUT_DIM..(r + 1) * OUT_DIM];
+        let mut g = 0.0f32;
+        for k in 0..3 {
+            let z = (batch.torque[r * 3 + k] - o[k]) / sigma[k];
+            g += z * z * -0.5 - log_std[k] - HALF_LN_2PI;
+        }
+        let bern = |l: f32, a: f32| a * l - softplus(l);
+        lp.push(g + bern(o[LINK], batch.link[r]) + bern(o[UNLINK], batch.unlink[r]));
+    }
+    // ∂(policy loss)/∂lp per row.
+    let mut d_lp = vec![0.0f32; rows];
+    let mut sums = LossSums::default();
+    let ratio_n = counts.ratios as f32;
+    let ratio_term = |log_ratio: f32, adv: f32, sums: &mut LossSums| -> f32 {
+        let ratio = log_ratio.exp();
+        let surr1 = ratio * adv;
+        let clamped = ratio.clamp(1.0 - clip, 1.0 + clip);
+        let surr2 = clamped * adv;
+        sums.policy -= surr1.min(surr2) as f64;
+        sums.approx_kl += ((ratio - 1.0) - log_ratio) as f64;
+        sums.clipped += ((ratio - 1.0).abs() > clip) as u8 as f64;
+        // The unclipped branch, or the clipped one inside its bounds, passes the gradient.
+        let d_min = if surr1 <= surr2 || (1.0 - clip..=1.0 + clip).contains(&ratio) {
+            adv
+        } else {
+            0.0
+        };
+        -d_min * ratio / ratio_n
+    };
+    match cfg.advantages {
+        AdvantageMode::PerLimb => {
+            for r in 0..rows {
+                d_lp[r] = ratio_term(
+                    lp[r] - batch.old_log_prob[r],
+                    batch.advantages[r],
+                    &mut sums,
+                );
+            }
+        }
+        AdvantageMode::Joint => {
+            let n = batch.limbs;
+            for s in 0..batch.steps {
+                let span = s * n..(s + 1) * n;
+                let log_ratio: f32 = span.clone().map(|r| lp[r] - batch.old_log_prob[r]).sum();
+                let d = ratio_term(log_ratio, batch.advantages[s * n], &mut sums);
+                d_lp[span].fill(d);
+            }
+        }
+    }
+    let rows_n = counts.rows as f32;
+    let mut d_log_std = [0.0f32; 3];
+    for r in 0..rows {
+        let o = &out[r * OUT_DIM..(r + 1) * OUT_DIM];
+        let d = &mut d_out[r * OUT_DIM..(r + 1) * OUT_DIM];
+        let c = d_lp[r];
+        for k in 0..3 {
+            let z = (batch.torque[r * 3 + k] - o[k]) / sigma[k];
+            d[k] = c * z / sigma[k];
+            d_log_std[k] += c * (z * z - 1.0);
+        }
+        // Entropy: the Gaussian's Σ(log σ + ½ + ½ln 2π) and each Bernoulli's
+        // softplus(l) − σ(l)·l, whose derivative is −σ(l)(1 − σ(l))·l.
+        let mut h = log_std.iter().map(|&s| s + 0.5 + HALF_LN_2PI).sum::<f32>();
+        for (col, a) in [(LINK, batch.link[r]), (UNLINK, batch.unlink[r])] {
+            let l = o[col];
+            let p = sigmoid(l);
+            h += softplus(l) - p * l;
+            d[col] = c * (a - p) + cfg.ent_coef as f32 * p * (1.0 - p) * l / rows_n;
+        }
+        sums.entropy += h as f64;
+        // Value loss.
+        let v = o[limbs_policy::model::VALUE];
+        let ret = batch.returns[r];
+        let err = (v - ret) * (v - ret);
+        let (loss, d_v) = if cfg.clip_value {
+            let old = batch.old_value[r];
+            let delta = v - old;
+            let v_clip = old + delta.clamp(-clip, clip);
+            let err_clip = (v_clip - ret) * (v_clip - ret);
+            if err >= err_clip {
+                (err, 2.0 * (v - ret))
+            } else if (-clip..=clip).contains(&delta) {
+                (err_clip, 2.0 * (v_clip - ret))
+            } else {
+                (err_clip, 0.0)
+            }
+        } else {
+            (err, 2.0 * (v - ret))
+        };
+        sums.value += 0.5 * loss as f64;
+        d[limbs_policy::model::VALUE] = cfg.vf_coef as f32 * 0.5 * d_v / rows_n;
+    }
+    let shard_share = rows as f32 / rows_n;
+    for d in &mut d_log_std {
+        *d -= cfg.ent_coef as f32 * shard_share;
+    }
+    (d_log_std, sums)
+}
+
+/// One minibatch as burn tensors (for [`ppo_loss`]): `steps` environment steps of `limbs` rows each, row-major.
 #[derive(Debug, Clone)]
 pub struct Minibatch {
     /// Environment steps in the minibatch.
@@ -51,7 +247,7 @@ pub struct LossTerms {
     pub clipfrac: Tensor<1>,
 }
 
-/// The PPO loss of `mb` under the policy outputs `out` (`[rows, OUT_DIM]`) and torque
+/// The reference: the PPO loss of `mb` on burn tensors, under the policy outputs `out` (`[rows, OUT_DIM]`) and torque
 /// log-std `log_std` (`[3]`).
 pub fn ppo_loss(out: Tensor<2>, log_std: Tensor<1>, mb: &Minibatch, cfg: &PpoConfig) -> LossTerms {
     let (g, n) = (mb.steps, mb.limbs);
@@ -211,5 +407,146 @@ mod tests {
         close(scalar(l.clipfrac), 1.0);
         let (out, mb) = batch(1, 2, [-1.0, -1.0]);
         close(scalar(ppo_loss(out, zeros3(), &mb, &cfg).policy), 0.8);
+    }
+
+    /// The closed-form gradient against burn's autodiff of [`ppo_loss`], for both advantage
+    /// modes and both value losses, on random outputs (ratios inside and outside the clip).
+    #[test]
+    fn the_closed_form_gradient_is_burns() {
+        use rand::{Rng, SeedableRng};
+        let (g, n) = (5, 3);
+        let rows = g * n;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut r = |lo: f32, hi: f32, k: usize| -> Vec<f32> {
+            (0..k).map(|_| rng.random_range(lo..hi)).collect()
+        };
+        let out = r(-1.5, 1.5, rows * 6);
+        let log_std = r(-1.0, 0.5, 3);
+        let torque = r(-2.0, 2.0, rows * 3);
+        let link: Vec<f32> = r(0.0, 1.0, rows).iter().map(|x| x.round()).collect();
+        let unlink: Vec<f32> = r(0.0, 1.0, rows).iter().map(|x| x.round()).collect();
+        let noise = r(-0.4, 0.4, rows);
+        let old_v = r(-1.0, 1.0, rows);
+        let adv_rows = r(-2.0, 2.0, rows);
+        // Joint mode reads the step's advantage from its first row.
+        let adv_steps: Vec<f32> = (0..rows).map(|k| adv_rows[k / n * n]).collect();
+        let returns = r(-1.0, 1.0, rows);
+        // Old log-probabilities near the current ones, so that some ratios are clipped and
+        // some not.
+        let t0 = |v: &[f32], c: usize| t2(v, v.len() / c, c);
+        let lp = log_prob(
+            t0(&out, 6),
+            Tensor::from_data(TensorData::new(log_std.clone(), [3]), &cpu()),
+            t0(&torque, 3),
+            t0(&link, 1),
+            t0(&unlink, 1),
+        )
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+        let old_lp_of = |scale: f32| -> Vec<f32> {
+            lp.iter().zip(&noise).map(|(a, b)| a + b * scale).collect()
+        };
+        for mode in [AdvantageMode::PerLimb, AdvantageMode::Joint] {
+            for clip_value in [true, false] {
+                let cfg = PpoConfig {
+                    advantages: mode,
+                    clip_value,
+                    ..PpoConfig::default()
+                };
+                // Joint ratios multiply n limbs' ratios: smaller per-row noise.
+                let old_lp = old_lp_of(if mode == AdvantageMode::Joint {
+                    0.5
+                } else {
+                    1.0
+                });
+                let adv = if mode == AdvantageMode::Joint {
+                    &adv_steps
+                } else {
+                    &adv_rows
+                };
+                let ad = cpu().autodiff();
+                let t = |v: &[f32], c: usize| -> Tensor<2> {
+                    Tensor::from_data(TensorData::new(v.to_vec(), [v.len() / c, c]), &ad)
+                };
+                let out_t = t(&out, 6).require_grad();
+                let ls_t = Tensor::<1>::from_data(TensorData::new(log_std.clone(), [3]), &ad)
+                    .require_grad();
+                let mb = Minibatch {
+                    steps: g,
+                    limbs: n,
+                    torque: t(&torque, 3),
+                    link: t(&link, 1),
+                    unlink: t(&unlink, 1),
+                    old_log_prob: t(&old_lp, 1),
+                    old_value: t(&old_v, 1),
+                    advantages: t(adv, 1),
+                    returns: t(&returns, 1),
+                };
+                let terms = ppo_loss(out_t.clone(), ls_t.clone(), &mb, &cfg);
+                let grads = terms.total.backward();
+                let want_out = out_t
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap();
+                let want_ls = ls_t
+                    .grad(&grads)
+                    .unwrap()
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap();
+                let batch = RowBatch {
+                    steps: g,
+                    limbs: n,
+                    torque: &torque,
+                    link: &link,
+                    unlink: &unlink,
+                    old_log_prob: &old_lp,
+                    old_value: &old_v,
+                    advantages: adv,
+                    returns: &returns,
+                };
+                let counts = MinibatchCounts {
+                    rows,
+                    ratios: if mode == AdvantageMode::Joint {
+                        g
+                    } else {
+                        rows
+                    },
+                };
+                let mut d_out = Vec::new();
+                let ls = [log_std[0], log_std[1], log_std[2]];
+                let (d_ls, sums) = loss_gradient(&out, ls, &batch, counts, &cfg, &mut d_out);
+                let what = format!("{mode:?}, clip_value {clip_value}");
+                for (k, (a, b)) in d_out.iter().zip(&want_out).enumerate() {
+                    assert!(
+                        (a - b).abs() < 1e-6 + 1e-4 * b.abs(),
+                        "{what}: d_out[{k}] {a} vs {b}"
+                    );
+                }
+                for k in 0..3 {
+                    assert!(
+                        (d_ls[k] - want_ls[k]).abs() < 1e-5,
+                        "{what}: d_log_std[{k}] {} vs {}",
+                        d_ls[k],
+                        want_ls[k]
+                    );
+                }
+                let ratios = counts.ratios as f64;
+                close(sums.policy / ratios, scalar(terms.policy));
+                close(sums.value / rows as f64, scalar(terms.value));
+                close(sums.entropy / rows as f64, scalar(terms.entropy));
+                close(sums.approx_kl / ratios, scalar(terms.approx_kl));
+                close(sums.clipped / ratios, scalar(terms.clipfrac));
+                // Some ratios were clipped and some not, so both branches were checked.
+                assert!(
+                    sums.clipped > 0.0 && sums.clipped < ratios,
+                    "{what}: {}",
+                    sums.clipped
+                );
+            }
+        }
     }
 }

@@ -3,29 +3,28 @@
 //! Minibatches are sets of whole environment steps (all N limbs of a step together), so
 //! each minibatch carries complete assembly graphs and the policy is re-evaluated on
 //! exactly the graph it acted on.
+//!
+//! The forward and backward passes are the fused ones of [`limbs_policy::fused`]; each
+//! minibatch is cut into [`SHARDS`] shards of whole steps, run in parallel when the update
+//! has threads, whose gradients are summed in a fixed order.
 
-use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::{GradientsParams, ModuleOptimizer, RmsPropConfig};
-use burn::prelude::*;
-use limbs_policy::{LevelPlan, Policy};
+use limbs_policy::{FlatPolicy, Workspace};
 use limbs_sim::OBS_DIM;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::config::{AdvantageMode, PpoConfig};
 use crate::gae::gae;
-use crate::loss::{ppo_loss, Minibatch};
+use crate::loss::{loss_gradient, LossSums, MinibatchCounts, RowBatch};
+use crate::optim::RmsProp;
 use crate::rollout::Rollout;
 
-/// The optimiser of the paper: RMSProp with PyTorch's defaults (momentum 0, not burn's 0.9).
-pub fn optimizer(cfg: &PpoConfig) -> ModuleOptimizer {
-    RmsPropConfig::new()
-        .with_alpha(cfg.rmsprop_alpha)
-        .with_epsilon(cfg.rmsprop_eps)
-        .with_momentum(0.0)
-        .with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.max_grad_norm)))
-        .init()
-}
+/// Shards per minibatch: each minibatch's environment steps are cut into this many
+/// contiguous parts whose gradients are computed independently (on as many threads as the
+/// update has) and summed in shard order, so that a run gives the same result bit for bit
+/// for any thread count.
+pub const SHARDS: usize = 2;
 
 /// Means over one update, logged with CleanRL's names.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
@@ -44,34 +43,123 @@ pub struct UpdateStats {
     pub explained_variance: f64,
 }
 
-fn tensor2(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+/// One shard of a minibatch: its rows gathered from the rollout and its buffers, reused
+/// from minibatch to minibatch.
+#[derive(Default)]
+struct Shard {
+    steps: usize,
+    obs: Vec<f32>,
+    parents: Vec<i32>,
+    torque: Vec<f32>,
+    link: Vec<f32>,
+    unlink: Vec<f32>,
+    old_log_prob: Vec<f32>,
+    old_value: Vec<f32>,
+    advantages: Vec<f32>,
+    returns: Vec<f32>,
+    ws: Workspace,
+    d_out: Vec<f32>,
+    grads: Vec<f32>,
+    d_log_std: [f32; 3],
+    sums: LossSums,
 }
 
-fn scalar(t: Tensor<1>) -> f64 {
-    t.into_scalar::<f32>() as f64
+impl Shard {
+    /// Gathers the rows of environment steps `steps` (indices `t·E + env`) of `ro`.
+    fn gather(&mut self, ro: &Rollout, steps: &[usize], adv: &[f32], returns: &[f32]) {
+        let n = ro.limbs;
+        self.steps = steps.len();
+        for v in [
+            &mut self.obs,
+            &mut self.torque,
+            &mut self.link,
+            &mut self.unlink,
+            &mut self.old_log_prob,
+            &mut self.old_value,
+            &mut self.advantages,
+            &mut self.returns,
+        ] {
+            v.clear();
+        }
+        self.parents.clear();
+        for (j, &s) in steps.iter().enumerate() {
+            // Its rows are contiguous in the rollout.
+            let r0 = s * n;
+            self.obs
+                .extend_from_slice(&ro.obs[r0 * OBS_DIM..(r0 + n) * OBS_DIM]);
+            for i in 0..n {
+                let p = ro.parents[r0 + i];
+                self.parents
+                    .push(if p < 0 { -1 } else { (j * n) as i32 + p });
+            }
+            self.torque
+                .extend_from_slice(&ro.torque[r0 * 3..(r0 + n) * 3]);
+            self.link.extend_from_slice(&ro.link[r0..r0 + n]);
+            self.unlink.extend_from_slice(&ro.unlink[r0..r0 + n]);
+            self.old_log_prob
+                .extend_from_slice(&ro.log_prob[r0..r0 + n]);
+            self.old_value.extend_from_slice(&ro.value[r0..r0 + n]);
+            self.advantages.extend_from_slice(&adv[r0..r0 + n]);
+            self.returns.extend_from_slice(&returns[r0..r0 + n]);
+        }
+    }
+
+    /// Forward, loss and backward of the shard under `policy`: fills `grads`,
+    /// `d_log_std` and `sums`.
+    fn gradient(
+        &mut self,
+        policy: &FlatPolicy,
+        limbs: usize,
+        counts: MinibatchCounts,
+        cfg: &PpoConfig,
+    ) {
+        self.grads.clear();
+        self.grads.resize(policy.layout.len, 0.0);
+        let out = policy.forward(&self.obs, &self.parents, &mut self.ws);
+        let batch = RowBatch {
+            steps: self.steps,
+            limbs,
+            torque: &self.torque,
+            link: &self.link,
+            unlink: &self.unlink,
+            old_log_prob: &self.old_log_prob,
+            old_value: &self.old_value,
+            advantages: &self.advantages,
+            returns: &self.returns,
+        };
+        let (d_log_std, sums) =
+            loss_gradient(out, policy.log_std(), &batch, counts, cfg, &mut self.d_out);
+        policy.backward(&mut self.ws, &self.d_out, &mut self.grads);
+        self.d_log_std = d_log_std;
+        self.sums = sums;
+    }
 }
 
-/// Runs the PPO epochs on `ro`; returns the updated policy and the stats.
-pub fn update(
-    mut policy: Policy,
-    optim: &mut ModuleOptimizer,
-    ro: &Rollout,
-    cfg: &PpoConfig,
-    lr: f64,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-) -> (Policy, UpdateStats) {
-    let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
-    // Advantages and returns per limb row.
-    let per_limb = gae(
+/// GAE advantages and returns of every limb row of `ro` (before any normalisation).
+pub fn per_limb_advantages(ro: &Rollout, cfg: &PpoConfig) -> crate::gae::Advantages {
+    gae(
         &ro.reward,
         &ro.value,
         &ro.reset,
         &ro.last_value,
         cfg.gamma,
         cfg.gae_lambda,
-    );
+    )
+}
+
+/// Runs the PPO epochs on `ro`, updating `policy` and `optim`; returns the stats. `pool`
+/// runs the shards of each minibatch in parallel (the result is the same without it).
+pub fn update(
+    policy: &mut FlatPolicy,
+    optim: &mut RmsProp,
+    ro: &Rollout,
+    cfg: &PpoConfig,
+    lr: f64,
+    rng: &mut ChaCha8Rng,
+    pool: Option<&rayon::ThreadPool>,
+) -> UpdateStats {
+    let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
+    let per_limb = per_limb_advantages(ro, cfg);
     let mut adv = match cfg.advantages {
         AdvantageMode::PerLimb => per_limb.advantages.clone(),
         AdvantageMode::Joint => {
@@ -124,63 +212,63 @@ pub fn update(
         explained_variance,
         ..Default::default()
     };
+    let mut shards: Vec<Shard> = (0..SHARDS).map(|_| Shard::default()).collect();
+    let mut grads = vec![0.0f32; policy.layout.len];
+    let log_std = policy.layout.log_std;
     let mut count = 0.0;
     for _ in 0..cfg.epochs {
         order.shuffle(rng);
         for chunk in order.chunks(mb_steps) {
             let g = chunk.len();
-            let mb_rows = g * n;
-            let mut obs = Vec::with_capacity(mb_rows * OBS_DIM);
-            let mut parents = Vec::with_capacity(mb_rows);
-            let (mut torque, mut link, mut unlink) = (
-                Vec::with_capacity(mb_rows * 3),
-                Vec::with_capacity(mb_rows),
-                Vec::with_capacity(mb_rows),
-            );
-            let (mut old_lp, mut old_v, mut a, mut ret) = (
-                Vec::with_capacity(mb_rows),
-                Vec::with_capacity(mb_rows),
-                Vec::with_capacity(mb_rows),
-                Vec::with_capacity(mb_rows),
-            );
-            for (j, &s) in chunk.iter().enumerate() {
-                // Environment step s = t·E + env; its rows are contiguous in the rollout.
-                let r0 = s * n;
-                obs.extend_from_slice(&ro.obs[r0 * OBS_DIM..(r0 + n) * OBS_DIM]);
-                for i in 0..n {
-                    let p = ro.parents[r0 + i];
-                    parents.push(if p < 0 { -1 } else { (j * n) as i32 + p });
-                }
-                torque.extend_from_slice(&ro.torque[r0 * 3..(r0 + n) * 3]);
-                link.extend_from_slice(&ro.link[r0..r0 + n]);
-                unlink.extend_from_slice(&ro.unlink[r0..r0 + n]);
-                old_lp.extend_from_slice(&ro.log_prob[r0..r0 + n]);
-                old_v.extend_from_slice(&ro.value[r0..r0 + n]);
-                a.extend_from_slice(&adv[r0..r0 + n]);
-                ret.extend_from_slice(&returns[r0..r0 + n]);
-            }
-            let plan = LevelPlan::from_parents(&parents).to_device(device);
-            let out = policy.forward(tensor2(obs, mb_rows, OBS_DIM, device), &plan);
-            let mb = Minibatch {
-                steps: g,
-                limbs: n,
-                torque: tensor2(torque, mb_rows, 3, device),
-                link: tensor2(link, mb_rows, 1, device),
-                unlink: tensor2(unlink, mb_rows, 1, device),
-                old_log_prob: tensor2(old_lp, mb_rows, 1, device),
-                old_value: tensor2(old_v, mb_rows, 1, device),
-                advantages: tensor2(a, mb_rows, 1, device),
-                returns: tensor2(ret, mb_rows, 1, device),
+            let counts = MinibatchCounts {
+                rows: g * n,
+                ratios: match cfg.advantages {
+                    AdvantageMode::PerLimb => g * n,
+                    AdvantageMode::Joint => g,
+                },
             };
-            let terms = ppo_loss(out, policy.log_std.val(), &mb, cfg);
-            let grads = terms.total.backward();
-            let grads = GradientsParams::from_grads(grads, &policy);
-            policy = optim.step(lr, policy, grads);
-            stats.policy_loss += scalar(terms.policy.detach());
-            stats.value_loss += scalar(terms.value.detach());
-            stats.entropy += scalar(terms.entropy.detach());
-            stats.approx_kl += scalar(terms.approx_kl);
-            stats.clipfrac += scalar(terms.clipfrac);
+            for (k, shard) in shards.iter_mut().enumerate() {
+                let part = &chunk[k * g / SHARDS..(k + 1) * g / SHARDS];
+                shard.gather(ro, part, &adv, returns);
+            }
+            let frozen = &*policy;
+            let run = |s: &mut Shard| {
+                if s.steps > 0 {
+                    s.gradient(frozen, n, counts, cfg);
+                } else {
+                    s.grads.clear();
+                    s.grads.resize(frozen.layout.len, 0.0);
+                    s.d_log_std = [0.0; 3];
+                    s.sums = LossSums::default();
+                }
+            };
+            match pool {
+                Some(pool) => pool.install(|| shards.par_iter_mut().for_each(run)),
+                None => shards.iter_mut().for_each(run),
+            }
+            // Sum in shard order: the same bits whatever ran where.
+            grads.copy_from_slice(&shards[0].grads);
+            let mut sums = shards[0].sums;
+            let mut d_log_std = shards[0].d_log_std;
+            for s in &shards[1..] {
+                for (a, b) in grads.iter_mut().zip(&s.grads) {
+                    *a += b;
+                }
+                for (a, b) in d_log_std.iter_mut().zip(s.d_log_std) {
+                    *a += b;
+                }
+                sums += s.sums;
+            }
+            for (a, b) in grads[log_std..log_std + 3].iter_mut().zip(d_log_std) {
+                *a += b;
+            }
+            optim.step(lr, &mut policy.values, &mut grads);
+            let (rows, ratios) = (counts.rows as f64, counts.ratios as f64);
+            stats.policy_loss += sums.policy / ratios;
+            stats.value_loss += sums.value / rows;
+            stats.entropy += sums.entropy / rows;
+            stats.approx_kl += sums.approx_kl / ratios;
+            stats.clipfrac += sums.clipped / ratios;
             count += 1.0;
         }
     }
@@ -189,5 +277,5 @@ pub fn update(
     stats.entropy /= count;
     stats.approx_kl /= count;
     stats.clipfrac /= count;
-    (policy, stats)
+    stats
 }

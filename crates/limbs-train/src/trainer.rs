@@ -14,9 +14,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use burn::prelude::*;
 use indicatif::{ProgressBar, ProgressStyle};
-use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
+use limbs_policy::{cpu, ActionMode, Agent, FlatPolicy, Policy, RunningMeanStd};
 use limbs_sim::{evaluate, EvalSpec, VecEnv, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -24,6 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::config::TrainConfig;
 use crate::metrics::{EvalRow, Log, UpdateRow};
+use crate::optim::RmsProp;
 use crate::reward_scale::RewardScaler;
 use crate::rollout::Collector;
 use crate::run_folder::{self, RunLock};
@@ -90,7 +90,7 @@ enum Start {
 
 /// Why an update's result cannot be kept, if it cannot: a loss or a weight that is NaN or
 /// infinite (a diverged update, which the trainer stops at before logging or saving it).
-pub fn divergence(stats: &ppo::UpdateStats, policy: &Policy) -> Option<String> {
+pub fn divergence(stats: &ppo::UpdateStats, policy: &FlatPolicy) -> Option<String> {
     let losses = [
         ("policy loss", stats.policy_loss),
         ("value loss", stats.value_loss),
@@ -100,7 +100,8 @@ pub fn divergence(stats: &ppo::UpdateStats, policy: &Policy) -> Option<String> {
     if let Some((name, v)) = losses.iter().find(|(_, v)| !v.is_finite()) {
         return Some(format!("the {name} is {v}"));
     }
-    limbs_policy::checkpoint::first_non_finite(policy)
+    policy
+        .first_non_finite()
         .map(|w| format!("policy weight `{w}` is not finite"))
 }
 
@@ -136,8 +137,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunSummary, TrainError> {
             message: message.into(),
         });
     }
-    let device = cpu().autodiff();
-    let loaded = checkpoint::load(&ckpt_path, &device)?;
+    let loaded = checkpoint::load(&ckpt_path, &cpu())?;
     run_folder::check_resumed_config(dir, &loaded.meta.config)?;
     run(Start::Resumed(Box::new(loaded)), lock, opts)
 }
@@ -164,7 +164,7 @@ fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, T
         meta.resume = None;
         checkpoint::save(
             &final_path,
-            &loaded.policy.valid(),
+            &FlatPolicy::from_policy(&loaded.policy),
             None,
             &loaded.obs_rms,
             &meta,
@@ -190,31 +190,28 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
     };
     let n = env_cfg.episode.num_limbs;
-    let device = cpu().autodiff();
     let ckpt_path = dir.join("checkpoint.safetensors");
 
     // ---- state: fresh or resumed ----
     let steps_per_env = cfg.ppo.steps_per_update / cfg.env.num_envs;
     let steps_per_update = steps_per_env * cfg.env.num_envs;
     let num_updates = cfg.total_steps / steps_per_update;
-    let mut optim = ppo::optimizer(&cfg.ppo);
     let mut resume_state = None;
+    let mut saved_optimizer = None;
     let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) = match start {
         Start::Resumed(loaded) => {
             if loaded.meta.update >= num_updates {
                 return finish_again(&dir, &loaded);
             }
             let loaded = *loaded;
-            if let Some(bytes) = loaded.optimizer {
-                optim = checkpoint::restore_optimizer(optim, bytes, &ckpt_path)?;
-            }
+            saved_optimizer = loaded.optimizer.map(|o| (o, loaded.policy.clone()));
             resume_state = loaded.resume;
             let m = loaded.meta;
             // Rows logged after the checkpoint are redone by the resumed run.
             crate::metrics::truncate_after(&dir, "metrics", m.global_step)?;
             crate::metrics::truncate_after(&dir, "eval", m.global_step)?;
             (
-                loaded.policy,
+                FlatPolicy::from_policy(&loaded.policy),
                 loaded.obs_rms,
                 m.reward_scaler,
                 m.update,
@@ -225,17 +222,10 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         Start::Fresh(_) => {
             std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
                 .map_err(|e| io_err(dir.join("config.toml"), e))?;
-            let policy = Policy::new(
-                cfg.method.kind(),
-                &cfg.policy,
-                OBS_DIM,
-                n,
-                cfg.seed,
-                &device,
-            )?;
+            let policy = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
             let rows = cfg.env.num_envs * n;
             (
-                policy,
+                FlatPolicy::from_policy(&policy),
                 RunningMeanStd::new(OBS_DIM),
                 RewardScaler::new(rows, cfg.ppo.gamma),
                 0,
@@ -266,7 +256,18 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         stream_seed,
         cfg.env.threads,
     )?;
-    let mut agent = Agent::new(policy.valid(), obs_rms, ActionMode::Sampled);
+    let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
+    if let Some((saved, burn_policy)) = &saved_optimizer {
+        checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
+    }
+    // The update's shards run on this pool (none with one thread): the same results either way.
+    let update_pool = (cfg.env.threads > 1).then(|| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(cfg.env.threads)
+            .build()
+            .expect("thread pool")
+    });
+    let mut agent = Agent::new(policy.clone(), obs_rms, ActionMode::Sampled);
     agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
     let mut collector = Collector::new(
         envs,
@@ -310,7 +311,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
     } else {
         ActionMode::Sampled
     };
-    let run_eval = |policy: Policy,
+    let run_eval = |policy: FlatPolicy,
                     obs_rms: &RunningMeanStd,
                     global_step: usize|
      -> Result<EvalRow, TrainError> {
@@ -346,7 +347,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
     while update < stop_at {
         update += 1;
         // ---- collect ----
-        collector.agent.set_policy(policy.valid());
+        collector.agent.set_parameters(&policy.values);
         let ro = collector.collect(steps_per_env)?;
         global_step += steps_per_update;
         // ---- optimise ----
@@ -356,18 +357,17 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         } else {
             cfg.ppo.lr
         };
-        let (p, stats) = ppo::update(
-            policy,
+        let stats = ppo::update(
+            &mut policy,
             &mut optim,
             &ro,
             &cfg.ppo,
             lr,
             &mut shuffle_rng,
-            &device,
+            update_pool.as_ref(),
         );
-        policy = p;
         // ---- stop a diverged run before anything of it is written ----
-        if let Some(what) = divergence(&stats, &policy.valid()) {
+        if let Some(what) = divergence(&stats, &policy) {
             bar.finish_and_clear();
             return Err(TrainError::Diverged {
                 update,
@@ -450,7 +450,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         let last = update == num_updates;
         let stopping = update == stop_at;
         if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
-            let row = run_eval(policy.valid(), collector.agent.obs_rms(), global_step)?;
+            let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
             eval_log.write(&row)?;
             last_eval = Some(row);
         }
@@ -473,7 +473,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             };
             checkpoint::save(
                 &ckpt_path,
-                &policy.valid(),
+                &policy,
                 Some(&optim),
                 collector.agent.obs_rms(),
                 &meta,
@@ -483,7 +483,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             if last {
                 checkpoint::save(
                     &dir.join("final.safetensors"),
-                    &policy.valid(),
+                    &policy,
                     None,
                     collector.agent.obs_rms(),
                     &meta,
@@ -507,13 +507,13 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::module::Param;
 
     #[test]
     fn a_nan_loss_or_weight_is_divergence() {
         let cfg = TrainConfig::default();
-        let mut policy =
-            Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 6, 0, &cpu()).unwrap();
+        let mut policy = FlatPolicy::from_policy(
+            &Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 6, 0, &cpu()).unwrap(),
+        );
         let fine = ppo::UpdateStats::default();
         assert_eq!(divergence(&fine, &policy), None);
         let nan_loss = ppo::UpdateStats {
@@ -524,8 +524,8 @@ mod tests {
             divergence(&nan_loss, &policy).unwrap(),
             "the value loss is NaN"
         );
-        let dims = policy.log_std.val().dims();
-        policy.log_std = Param::from_tensor(Tensor::full(dims, f32::INFINITY, &cpu()));
+        let s = policy.layout.log_std;
+        policy.values[s + 1] = f32::INFINITY;
         let e = divergence(&fine, &policy).unwrap();
         assert!(e.contains("log_std"), "{e}");
     }

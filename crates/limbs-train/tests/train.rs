@@ -43,7 +43,7 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     // The untrained policy, evaluated exactly as the trainer evaluates.
     let env_cfg = cfg.env_config().unwrap();
     let fresh = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 1, cfg.seed, &cpu()).unwrap();
-    let mut agent = Agent::new(fresh, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
+    let mut agent = Agent::from_policy(&fresh, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
     let spec = |seed| EvalSpec {
         episodes: 8,
         steps: 100,

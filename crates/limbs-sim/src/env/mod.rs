@@ -123,6 +123,8 @@ pub struct Env {
     rewards: Vec<f32>,
     stats: EpisodeStats,
     done: bool,
+    /// Wall time spent inside Rapier's `world.step` since construction (for `limbs bench`).
+    physics_time: std::time::Duration,
     /// Assembly membership frozen at the start of a step, for its reward.
     snapshot: AssemblySnapshot,
 }
@@ -150,6 +152,7 @@ impl Env {
             rewards: vec![0.0; n],
             stats: EpisodeStats::default(),
             done: false,
+            physics_time: std::time::Duration::ZERO,
             snapshot: AssemblySnapshot::new(n),
             cfg,
         };
@@ -269,7 +272,9 @@ impl Env {
         }
         self.freeze_assemblies_for_reward();
         self.apply_forces(actions);
+        let t0 = std::time::Instant::now();
         self.world.step();
+        self.physics_time += t0.elapsed();
         self.cap_angular_speed();
         self.read_states();
         self.stats.length += 1;
@@ -351,6 +356,14 @@ impl Env {
     /// Totals of the current (or just finished) episode.
     pub fn episode_stats(&self) -> &EpisodeStats {
         &self.stats
+    }
+
+    /// Wall time this arena has spent inside Rapier's step (`PhysicsWorld::step`) since it
+    /// was built: with the time of whole [`Env::step`] calls, the share of a step that is
+    /// Rapier's and the share that is this crate's layer (docking, sensors, rewards,
+    /// observations). Reported by `limbs bench`; it does not affect the simulation.
+    pub fn physics_time(&self) -> std::time::Duration {
+        self.physics_time
     }
 
     /// Whether the current episode has ended.
