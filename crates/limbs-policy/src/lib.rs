@@ -18,7 +18,9 @@
 //! * [`Agent`] — acting: a policy, its observation normaliser ([`normalize`]) and the
 //!   action distribution behind one call; a `limbs_sim::Controller`.
 //!
-//! Tensors come from `burn` 0.22 on its pure-Rust CPU backend `flex`.
+//! Training and acting run on [`fused`] (flat parameters, hand-fused passes); the burn 0.22
+//! modules ([`Policy`], on its pure-Rust CPU backend `flex`) are what checkpoints load into
+//! and the reference the fused path is tested against.
 
 pub mod agent;
 pub mod checkpoint;

@@ -2,7 +2,8 @@
 //!
 //! PPO for self-assembling limbs, readable top to bottom in [`trainer`]: collect a rollout
 //! from a batch of arenas with the acting agent ([`rollout`]), form advantages ([`gae`]),
-//! optimise the clipped objective ([`ppo`]; the loss alone in [`loss`]), scale rewards
+//! optimise the clipped objective ([`ppo`]; the loss and its gradient alone in [`loss`],
+//! RMSProp in [`optim`]), scale rewards
 //! ([`reward_scale`]), log ([`metrics`]), evaluate (`limbs_sim::evaluate`) and checkpoint
 //! ([`checkpoint`]). Configuration lives in [`config`]. Plots and tables are
 //! `limbs-report`'s.
