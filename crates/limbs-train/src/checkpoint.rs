@@ -345,6 +345,21 @@ fn read<T, const N: usize>(
     values(name, &t, dtype, from)
 }
 
+/// Every f32 tensor whose name starts with `prefix`, named without it.
+fn f32_tensors_under(st: &SafeTensors, prefix: &str) -> Result<Vec<NamedTensor>, String> {
+    let mut out = Vec::new();
+    for (name, t) in st.tensors() {
+        if let Some(short) = name.strip_prefix(prefix) {
+            out.push(NamedTensor {
+                name: short.to_string(),
+                shape: t.shape().to_vec(),
+                data: values(&name, &t, Dtype::F32, f32::from_le_bytes)?,
+            });
+        }
+    }
+    Ok(out)
+}
+
 /// Reads a checkpoint written by [`save`]: checks its checksum (when it has one, as every
 /// checkpoint since it existed does), every tensor's dtype and shape, and the normaliser.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
@@ -384,16 +399,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
             )));
         }
     }
-    let mut named = Vec::new();
-    for (name, t) in st.tensors() {
-        if let Some(short) = name.strip_prefix("policy.") {
-            named.push(NamedTensor {
-                name: short.to_string(),
-                shape: t.shape().to_vec(),
-                data: values(&name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
-            });
-        }
-    }
+    let named = f32_tensors_under(&st, "policy.").map_err(err)?;
     let f64s = |name: &str| read(&st, name, Dtype::F64, f64::from_le_bytes).map_err(err);
     let obs_rms = RunningMeanStd {
         mean: f64s("obs_rms.mean")?,
@@ -433,16 +439,7 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
         device,
     )?;
     import_policy(&mut policy, &named, device).map_err(|e| err(e.to_string()))?;
-    let mut square_avg = Vec::new();
-    for (name, t) in st.tensors() {
-        if let Some(short) = name.strip_prefix(SQUARE_AVG) {
-            square_avg.push(NamedTensor {
-                name: short.to_string(),
-                shape: t.shape().to_vec(),
-                data: values(&name, &t, Dtype::F32, f32::from_le_bytes).map_err(err)?,
-            });
-        }
-    }
+    let square_avg = f32_tensors_under(&st, SQUARE_AVG).map_err(err)?;
     let optimizer = match st.tensor("optimizer") {
         Ok(_) => Some(SavedOptimizer::BurnRecord(
             read(&st, "optimizer", Dtype::U8, u8::from_le_bytes).map_err(err)?,

@@ -284,6 +284,82 @@ impl Workspace {
         self.level_start.len() - 1
     }
 
+    /// The action network's top-down pass, roots first: each row's
+    /// message input is its parent's output message, in `msg_a` (`dgn-topdown`), or in
+    /// `msg_b` after the children's up messages in `msg_a` (`dgn-both`, `with_up`).
+    fn top_down_forward(&mut self, p: &[f32], net: &NetLayout, d: usize, m: usize, with_up: bool) {
+        let rows = self.rows;
+        let Self {
+            main,
+            obs,
+            msg_a,
+            msg_b,
+            parent,
+            level_start,
+            ..
+        } = self;
+        forward_obs(p, net, main, obs, d, &(0..rows));
+        let (first, down): (Option<&[f32]>, &mut Vec<f32>) = if with_up {
+            (Some(msg_a), msg_b)
+        } else {
+            (None, msg_a)
+        };
+        down.clear();
+        down.resize(rows * m, 0.0);
+        let out_w = net.output();
+        for lev in 0..level_start.len() - 1 {
+            let range = level_start[lev]..level_start[lev + 1];
+            if lev > 0 {
+                let z = main.z.last().expect("layers");
+                messages_from_parents(down, z, out_w, m, parent, range.clone());
+            }
+            let mut inputs: Vec<&[f32]> = first.into_iter().collect();
+            inputs.push(down);
+            forward_level(p, net, main, d, &Blocks { inputs, m }, &range);
+        }
+    }
+
+    /// The backward pass of [`Workspace::top_down_forward`], leaves first: fills `dmsg_a`
+    /// (and, `with_up`, `dmsg_b`) with the gradients of the message inputs, and adds each
+    /// row's parent-message gradient to its parent's message columns.
+    fn top_down_backward(&mut self, net: &NetLayout, d: usize, m: usize, with_up: bool) {
+        let rows = self.rows;
+        let Self {
+            main,
+            dmsg_a,
+            dmsg_b,
+            parent,
+            level_start,
+            ..
+        } = self;
+        dmsg_a.resize(rows * m, 0.0);
+        dmsg_b.resize(rows * m, 0.0);
+        let out_w = net.output();
+        let last = net.layers.len() - 1;
+        for lev in (0..level_start.len() - 1).rev() {
+            let range = level_start[lev]..level_start[lev + 1];
+            let mut grads: Vec<&mut [f32]> = vec![&mut dmsg_a[..]];
+            if with_up {
+                grads.push(&mut dmsg_b[..]);
+            }
+            backward_level(
+                net,
+                main,
+                d,
+                MessageGrads {
+                    out: &mut grads,
+                    m,
+                    acc: Accumulate::Overwrite,
+                },
+                &range,
+            );
+            if lev > 0 {
+                let down = if with_up { &dmsg_b[..] } else { &dmsg_a[..] };
+                add_into_parent_columns(&mut main.dz[last], out_w, OUT_DIM, down, m, parent, range);
+            }
+        }
+    }
+
     /// Puts the rows in level order (roots first; ascending row order within a level, as
     /// [`crate::LevelPlan`] does) without allocating once the buffers have grown.
     fn plan(&mut self, parents: &[i32]) {
@@ -464,30 +540,7 @@ impl FlatPolicy {
                     }
                 }
             }
-            PolicyKind::DgnTopDown => {
-                forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
-                ws.msg_a.clear();
-                ws.msg_a.resize(rows * m, 0.0);
-                for lev in 0..levels {
-                    let range = ws.level(lev);
-                    if lev > 0 {
-                        let z = ws.main.z.last().expect("layers");
-                        messages_from_parents(
-                            &mut ws.msg_a,
-                            z,
-                            out_w,
-                            m,
-                            &ws.parent,
-                            range.clone(),
-                        );
-                    }
-                    let blocks = Blocks {
-                        inputs: vec![&ws.msg_a],
-                        m,
-                    };
-                    forward_level(p, &l.main, &mut ws.main, d, &blocks, &range);
-                }
-            }
+            PolicyKind::DgnTopDown => ws.top_down_forward(p, &l.main, d, m, false),
             PolicyKind::DgnBoth => {
                 let up = l.up.as_ref().expect("dgn-both has an up network");
                 ws.up.prepare(up, rows);
@@ -507,28 +560,7 @@ impl FlatPolicy {
                     sum_into_parents(&mut ws.msg_a, z, m, 0, m, &ws.parent, range);
                 }
                 // Top-down: msg_b[p] is p's parent's message.
-                forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
-                ws.msg_b.clear();
-                ws.msg_b.resize(rows * m, 0.0);
-                for lev in 0..levels {
-                    let range = ws.level(lev);
-                    if lev > 0 {
-                        let z = ws.main.z.last().expect("layers");
-                        messages_from_parents(
-                            &mut ws.msg_b,
-                            z,
-                            out_w,
-                            m,
-                            &ws.parent,
-                            range.clone(),
-                        );
-                    }
-                    let blocks = Blocks {
-                        inputs: vec![&ws.msg_a, &ws.msg_b],
-                        m,
-                    };
-                    forward_level(p, &l.main, &mut ws.main, d, &blocks, &range);
-                }
+                ws.top_down_forward(p, &l.main, d, m, true);
             }
             PolicyKind::Monolithic => unreachable!("handled above"),
         }
@@ -652,32 +684,7 @@ impl FlatPolicy {
             }
             PolicyKind::DgnTopDown => {
                 // Leaves first: a row's message gradient is the sum of its children's.
-                ws.dmsg_a.resize(rows * m, 0.0);
-                for lev in (0..levels).rev() {
-                    let range = ws.level(lev);
-                    backward_level(
-                        &l.main,
-                        &mut ws.main,
-                        d,
-                        MessageGrads {
-                            out: &mut [&mut ws.dmsg_a],
-                            m,
-                            acc: Accumulate::Overwrite,
-                        },
-                        &range,
-                    );
-                    if lev > 0 {
-                        add_into_parent_columns(
-                            &mut ws.main.dz[last],
-                            out_w,
-                            OUT_DIM,
-                            &ws.dmsg_a,
-                            m,
-                            &ws.parent,
-                            range,
-                        );
-                    }
-                }
+                ws.top_down_backward(&l.main, d, m, false);
                 let blocks = Blocks {
                     inputs: vec![&ws.msg_a],
                     m,
@@ -688,33 +695,7 @@ impl FlatPolicy {
                 let up = l.up.as_ref().expect("dgn-both has an up network");
                 // The action network, leaves first: dmsg_a gets d(children's sum), dmsg_b
                 // d(parent's message), which goes back to the parent's message columns.
-                ws.dmsg_a.resize(rows * m, 0.0);
-                ws.dmsg_b.resize(rows * m, 0.0);
-                for lev in (0..levels).rev() {
-                    let range = ws.level(lev);
-                    backward_level(
-                        &l.main,
-                        &mut ws.main,
-                        d,
-                        MessageGrads {
-                            out: &mut [&mut ws.dmsg_a, &mut ws.dmsg_b],
-                            m,
-                            acc: Accumulate::Overwrite,
-                        },
-                        &range,
-                    );
-                    if lev > 0 {
-                        add_into_parent_columns(
-                            &mut ws.main.dz[last],
-                            out_w,
-                            OUT_DIM,
-                            &ws.dmsg_b,
-                            m,
-                            &ws.parent,
-                            range,
-                        );
-                    }
-                }
+                ws.top_down_backward(&l.main, d, m, true);
                 let blocks = Blocks {
                     inputs: vec![&ws.msg_a, &ws.msg_b],
                     m,
