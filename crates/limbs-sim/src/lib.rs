@@ -54,4 +54,4 @@ pub use graph::AssemblyGraph;
 pub use limb::LimbState;
 pub use obs::{Touch, OBS_DIM};
 pub use terrain::{Generator, Terrain, TerrainConfig};
-pub use vec_env::VecEnv;
+pub use vec_env::{Autoreset, VecEnv};

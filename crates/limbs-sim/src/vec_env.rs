@@ -1,14 +1,19 @@
-//! A batch of arenas stepped together, with same-step auto-reset and optional threads.
+//! A batch of arenas stepped together, with auto-reset and optional threads.
 //!
 //! Buffers are contiguous and environment-major: observations are
 //! `num_envs × num_limbs × OBS_DIM`, rewards `num_envs × num_limbs`, flags `num_envs`.
 //! When an episode ends in `step`, its final observation is copied to
-//! [`VecEnv::final_observations`] (for bootstrapping a truncated episode), its stats are
-//! queued in [`VecEnv::finished_episodes`], and the environment is reset at once, so the
-//! observation returned for it is the first of the next episode (Stable-Baselines' and
-//! EnvPool's convention).
+//! [`VecEnv::final_observations`] (for bootstrapping a truncated episode) and its stats are
+//! queued in [`VecEnv::finished_episodes`]. What happens next is the batch's [`Autoreset`]
+//! mode: by default ([`Autoreset::SameStep`], Stable-Baselines' and EnvPool's convention,
+//! what the trainer uses) the environment is reset at once, so the observation returned for
+//! it is the first of the next episode; with [`Autoreset::NextStep`] (Gymnasium's default
+//! for vector environments) the step returns the final observation and the *next* step
+//! resets that environment instead of stepping it (its actions ignored, reward 0, both
+//! flags false).
 
 use rayon::prelude::*;
+use std::sync::Arc;
 
 use crate::config::EnvConfig;
 use crate::env::{Env, EpisodeStats, LimbAction, StepOutcome};
@@ -20,6 +25,18 @@ pub fn env_seed(seed: u64, k: usize) -> u64 {
     seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
         .wrapping_add((k as u64).wrapping_mul(0xD1B5_4A32_D192_ED03))
         ^ 0x5851_F42D_4C95_7F2D
+}
+
+/// When an environment whose episode ended starts its next one (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Autoreset {
+    /// Reset inside the step that ended the episode; the step returns the new episode's
+    /// first observation (the final one is in [`VecEnv::final_observations`]).
+    #[default]
+    SameStep,
+    /// The step that ends the episode returns its final observation; the next step resets
+    /// the environment instead of stepping it.
+    NextStep,
 }
 
 /// A finished episode, as reported by [`VecEnv::finished_episodes`].
@@ -34,7 +51,10 @@ pub struct FinishedEpisode {
 /// `num_envs` arenas of the same config.
 pub struct VecEnv {
     envs: Vec<Env>,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<Arc<rayon::ThreadPool>>,
+    autoreset: Autoreset,
+    /// Per environment: its episode ended and it resets at the next step ([`Autoreset::NextStep`]).
+    pending_reset: Vec<bool>,
     outcomes: Vec<StepOutcome>,
     obs: Vec<f32>,
     final_obs: Vec<f32>,
@@ -58,15 +78,19 @@ impl VecEnv {
             .map(|k| Env::new(cfg.clone(), env_seed(seed, k)))
             .collect::<SimResult<Vec<_>>>()?;
         let pool = (threads > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("thread pool")
+            Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .expect("thread pool"),
+            )
         });
         let n = cfg.episode.num_limbs;
         let mut v = Self {
             envs,
             pool,
+            autoreset: Autoreset::SameStep,
+            pending_reset: vec![false; num_envs],
             outcomes: vec![StepOutcome::default(); num_envs],
             obs: vec![0.0; num_envs * n * OBS_DIM],
             final_obs: vec![0.0; num_envs * n * OBS_DIM],
@@ -77,6 +101,24 @@ impl VecEnv {
         };
         v.gather();
         Ok(v)
+    }
+
+    /// The batch with auto-reset mode `mode` (the default is [`Autoreset::SameStep`]).
+    pub fn with_autoreset(mut self, mode: Autoreset) -> Self {
+        self.autoreset = mode;
+        self
+    }
+
+    /// The auto-reset mode.
+    pub fn autoreset(&self) -> Autoreset {
+        self.autoreset
+    }
+
+    /// The pool the arenas step on (`None` with one thread). A caller that runs its own
+    /// loop inside it (`pool.install`) shares its threads with the stepping, so that no
+    /// thread of the pool spins against the caller's work between steps.
+    pub fn thread_pool(&self) -> Option<Arc<rayon::ThreadPool>> {
+        self.pool.clone()
     }
 
     /// Number of environments.
@@ -99,23 +141,54 @@ impl VecEnv {
                 got: actions.len(),
             });
         }
-        let work = |(env, (acts, out)): (&mut Env, (&[LimbAction], &mut StepOutcome))| {
-            let o = env.step(acts)?;
-            *out = o;
+        // Check every action before any arena moves: an error leaves the batch as it was.
+        for (i, a) in actions.iter().enumerate() {
+            if let Some((component, &value)) =
+                a.torque.iter().enumerate().find(|(_, v)| !v.is_finite())
+            {
+                return Err(SimError::NonFiniteAction {
+                    limb: i,
+                    component,
+                    value,
+                });
+            }
+        }
+        let work = |(env, (acts, (out, pending))): (
+            &mut Env,
+            (&[LimbAction], (&mut StepOutcome, &mut bool)),
+        )| {
+            if *pending {
+                // Next-step auto-reset: this step starts the next episode instead.
+                env.reset(None);
+                *pending = false;
+                *out = StepOutcome::default();
+            } else {
+                *out = env.step(acts)?;
+            }
             Ok::<_, SimError>(())
         };
         let results: Vec<SimResult<()>> = match &self.pool {
             Some(pool) => pool.install(|| {
                 self.envs
                     .par_iter_mut()
-                    .zip(actions.par_chunks(n).zip(self.outcomes.par_iter_mut()))
+                    .zip(
+                        actions.par_chunks(n).zip(
+                            self.outcomes
+                                .par_iter_mut()
+                                .zip(self.pending_reset.par_iter_mut()),
+                        ),
+                    )
                     .map(work)
                     .collect()
             }),
             None => self
                 .envs
                 .iter_mut()
-                .zip(actions.chunks(n).zip(self.outcomes.iter_mut()))
+                .zip(
+                    actions
+                        .chunks(n)
+                        .zip(self.outcomes.iter_mut().zip(self.pending_reset.iter_mut())),
+                )
                 .map(work)
                 .collect(),
         };
@@ -145,7 +218,10 @@ impl VecEnv {
                     env: k,
                     stats: *env.episode_stats(),
                 });
-                env.reset(None);
+                match self.autoreset {
+                    Autoreset::SameStep => env.reset(None),
+                    Autoreset::NextStep => self.pending_reset[k] = true,
+                }
             }
             self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
         }
@@ -164,8 +240,62 @@ impl VecEnv {
         for (k, env) in self.envs.iter_mut().enumerate() {
             env.reset(seed.map(|s| env_seed(s, k)));
         }
+        self.pending_reset.iter_mut().for_each(|p| *p = false);
+        self.outcomes
+            .iter_mut()
+            .for_each(|o| *o = StepOutcome::default());
+        self.rewards.iter_mut().for_each(|r| *r = 0.0);
         self.finished.clear();
         self.gather();
+    }
+
+    /// Resets environment `k` alone: its random stream restarts from `seed` exactly (the
+    /// seed a single [`Env`] would be given, not an [`env_seed`]) or, with `None`, continues.
+    pub fn reset_env(&mut self, k: usize, seed: Option<u64>) -> SimResult<()> {
+        let e = self.envs.len();
+        if k >= e {
+            return Err(SimError::invalid(
+                "environment index",
+                k,
+                &format!("0..{e} (the batch's num_envs)"),
+            ));
+        }
+        let n = self.num_limbs;
+        self.envs[k].reset(seed);
+        self.pending_reset[k] = false;
+        self.outcomes[k] = StepOutcome::default();
+        self.rewards[k * n..(k + 1) * n]
+            .iter_mut()
+            .for_each(|r| *r = 0.0);
+        self.gather();
+        Ok(())
+    }
+
+    /// Resets the environments `k` with `mask[k]` (Gymnasium's `reset_mask`), each from its
+    /// [`env_seed`] stream when `seed` is given, else continuing its stream; the others keep
+    /// their episodes. Their rewards read 0 and their flags false afterwards; finished episodes
+    /// still queued stay queued.
+    pub fn reset_masked(&mut self, mask: &[bool], seed: Option<u64>) -> SimResult<()> {
+        if mask.len() != self.envs.len() {
+            return Err(SimError::invalid(
+                "reset mask length",
+                mask.len(),
+                &format!("{} (the batch's num_envs)", self.envs.len()),
+            ));
+        }
+        let n = self.num_limbs;
+        for (k, env) in self.envs.iter_mut().enumerate() {
+            if mask[k] {
+                env.reset(seed.map(|s| env_seed(s, k)));
+                self.pending_reset[k] = false;
+                self.outcomes[k] = StepOutcome::default();
+                self.rewards[k * n..(k + 1) * n]
+                    .iter_mut()
+                    .for_each(|r| *r = 0.0);
+            }
+        }
+        self.gather();
+        Ok(())
     }
 
     /// Observations after the last step (first observations of new episodes where one ended).
@@ -218,6 +348,7 @@ impl VecEnv {
         for ((env, start), acts) in self.envs.iter_mut().zip(starts).zip(actions) {
             env.replay_episode(start, acts)?;
         }
+        self.pending_reset.iter_mut().for_each(|p| *p = false);
         self.gather();
         Ok(())
     }

@@ -441,6 +441,102 @@ fn vec_env_auto_resets_and_keeps_the_final_observation() {
     assert!(moved, "final and reset observations must differ");
 }
 
+/// Gymnasium's next-step mode: the ending step returns the final observation, the next
+/// one resets instead of stepping (reward 0, flags false), and the new episode is the one
+/// the same-step batch starts.
+#[test]
+fn vec_env_next_step_autoreset_returns_the_final_observation_then_resets() {
+    let mut cfg = scenario::load("standup").unwrap();
+    cfg.episode.max_steps = 5;
+    let mut same = VecEnv::new(cfg.clone(), 2, 7, 1).unwrap();
+    let mut next = VecEnv::new(cfg, 2, 7, 2)
+        .unwrap()
+        .with_autoreset(Autoreset::NextStep);
+    let mut ctl = RandomController::new(4);
+    let mut actions = idle(12);
+    for _ in 0..5 {
+        for (e, chunk) in actions.chunks_mut(6).enumerate() {
+            ctl.act(&same.envs()[e], chunk);
+        }
+        same.step(&actions).unwrap();
+        next.step(&actions).unwrap();
+    }
+    assert!(next.outcomes().iter().all(|o| o.truncated));
+    assert_eq!(next.observations(), next.final_observations());
+    assert_eq!(next.final_observations(), same.final_observations());
+    assert_eq!(next.finished_episodes().len(), 2);
+    // The reset step: actions ignored (even wild ones), reward 0, flags false.
+    let wild = vec![
+        LimbAction {
+            torque: [1.0, -1.0, 1.0],
+            link: true,
+            unlink: false,
+        };
+        12
+    ];
+    next.step(&wild).unwrap();
+    assert!(next
+        .outcomes()
+        .iter()
+        .all(|o| !o.truncated && !o.terminated));
+    assert!(next.rewards().iter().all(|&r| r == 0.0));
+    assert_eq!(next.observations(), same.observations());
+    assert!(next.finished_episodes().is_empty());
+}
+
+#[test]
+fn vec_env_masked_and_single_resets() {
+    let cfg = scenario::load("standup").unwrap();
+    let mut v = VecEnv::new(cfg.clone(), 3, 2, 1).unwrap();
+    let start = v.observations().to_vec();
+    let stride = 6 * limbs_sim::OBS_DIM;
+    let mut ctl = RandomController::new(0);
+    let mut actions = idle(18);
+    for _ in 0..20 {
+        for (e, chunk) in actions.chunks_mut(6).enumerate() {
+            ctl.act(&v.envs()[e], chunk);
+        }
+        v.step(&actions).unwrap();
+    }
+    let moved = v.observations().to_vec();
+    v.reset_masked(&[true, false, false], Some(2)).unwrap();
+    assert_eq!(v.observations()[..stride], start[..stride]);
+    assert_eq!(v.observations()[stride..], moved[stride..]);
+    assert!(v
+        .reset_masked(&[true], None)
+        .unwrap_err()
+        .to_string()
+        .contains("num_envs"));
+    v.reset_env(2, Some(99)).unwrap();
+    let single = Env::new(cfg, 99).unwrap();
+    assert_eq!(v.observations()[2 * stride..], *single.observations());
+    assert!(v.reset_env(3, None).is_err());
+}
+
+/// A non-finite action anywhere in the batch is refused before any arena moves.
+#[test]
+fn vec_env_checks_every_action_before_stepping() {
+    let cfg = scenario::load("standup").unwrap();
+    let mut v = VecEnv::new(cfg, 2, 0, 1).unwrap();
+    let before = v.observations().to_vec();
+    let mut a = idle(12);
+    a[9].torque[2] = f32::INFINITY;
+    let e = v.step(&a).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            SimError::NonFiniteAction {
+                limb: 9,
+                component: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert_eq!(v.observations(), &before[..]);
+    assert_eq!(v.envs()[0].episode_stats().length, 0, "no arena stepped");
+}
+
 #[test]
 fn bad_input_gets_a_clear_error() {
     let mut env = Env::new(flat(6), 0).unwrap();

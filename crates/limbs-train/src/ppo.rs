@@ -12,7 +12,6 @@ use limbs_policy::{FlatPolicy, Workspace};
 use limbs_sim::OBS_DIM;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use rayon::prelude::*;
 
 use crate::config::{AdvantageMode, PpoConfig};
 use crate::gae::gae;
@@ -25,6 +24,7 @@ use crate::rollout::Rollout;
 /// update has) and summed in shard order, so that a run gives the same result bit for bit
 /// for any thread count.
 pub const SHARDS: usize = 2;
+const _: () = assert!(SHARDS == 2, "the update forks one pair of shards");
 
 /// Means over one update, logged with CleanRL's names.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
@@ -147,6 +147,16 @@ pub fn per_limb_advantages(ro: &Rollout, cfg: &PpoConfig) -> crate::gae::Advanta
     )
 }
 
+/// Runs `a` and `b`, under `rayon::join` on the current pool when `parallel`.
+fn both(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
+    if parallel {
+        rayon::join(a, b);
+    } else {
+        a();
+        b();
+    }
+}
+
 /// Runs the PPO epochs on `ro`, updating `policy` and `optim`; returns the stats. `pool`
 /// runs the shards of each minibatch in parallel (the result is the same without it).
 pub fn update(
@@ -216,61 +226,87 @@ pub fn update(
     let mut grads = vec![0.0f32; policy.layout.len];
     let log_std = policy.layout.log_std;
     let mut count = 0.0;
-    for _ in 0..cfg.epochs {
-        order.shuffle(rng);
-        for chunk in order.chunks(mb_steps) {
-            let g = chunk.len();
-            let counts = MinibatchCounts {
-                rows: g * n,
-                ratios: match cfg.advantages {
-                    AdvantageMode::PerLimb => g * n,
-                    AdvantageMode::Joint => g,
-                },
-            };
-            for (k, shard) in shards.iter_mut().enumerate() {
-                let part = &chunk[k * g / SHARDS..(k + 1) * g / SHARDS];
-                shard.gather(ro, part, &adv, returns);
-            }
-            let frozen = &*policy;
-            let run = |s: &mut Shard| {
-                if s.steps > 0 {
-                    s.gradient(frozen, n, counts, cfg);
+    let parallel = pool.is_some();
+    let mut epochs = || {
+        for _ in 0..cfg.epochs {
+            order.shuffle(rng);
+            for chunk in order.chunks(mb_steps) {
+                let g = chunk.len();
+                let counts = MinibatchCounts {
+                    rows: g * n,
+                    ratios: match cfg.advantages {
+                        AdvantageMode::PerLimb => g * n,
+                        AdvantageMode::Joint => g,
+                    },
+                };
+                let frozen = &*policy;
+                let run = |k: usize, s: &mut Shard| {
+                    s.gather(
+                        ro,
+                        &chunk[k * g / SHARDS..(k + 1) * g / SHARDS],
+                        &adv,
+                        returns,
+                    );
+                    if s.steps > 0 {
+                        s.gradient(frozen, n, counts, cfg);
+                    } else {
+                        s.grads.clear();
+                        s.grads.resize(frozen.layout.len, 0.0);
+                        s.d_log_std = [0.0; 3];
+                        s.sums = LossSums::default();
+                    }
+                };
+                let (first, second) = shards.split_at_mut(1);
+                both(
+                    parallel,
+                    || run(0, &mut first[0]),
+                    || run(1, &mut second[0]),
+                );
+                // Sum in shard order: the same bits whatever ran where.
+                let mut d_log_std = shards[0].d_log_std;
+                let mut sums = shards[0].sums;
+                for s in &shards[1..] {
+                    for (a, b) in d_log_std.iter_mut().zip(s.d_log_std) {
+                        *a += b;
+                    }
+                    sums += s.sums;
+                }
+                let shards = &shards;
+                let finish = |offset: usize, part: &mut [f32]| {
+                    let range = offset..offset + part.len();
+                    part.copy_from_slice(&shards[0].grads[range.clone()]);
+                    for s in &shards[1..] {
+                        for (a, b) in part.iter_mut().zip(&s.grads[range.clone()]) {
+                            *a += b;
+                        }
+                    }
+                    for (j, d) in (log_std..log_std + 3).zip(d_log_std) {
+                        if range.contains(&j) {
+                            part[j - offset] += d;
+                        }
+                    }
+                };
+                if parallel {
+                    optim.step_in_two(lr, &mut policy.values, &mut grads, finish);
                 } else {
-                    s.grads.clear();
-                    s.grads.resize(frozen.layout.len, 0.0);
-                    s.d_log_std = [0.0; 3];
-                    s.sums = LossSums::default();
+                    finish(0, &mut grads);
+                    optim.step(lr, &mut policy.values, &mut grads);
                 }
-            };
-            match pool {
-                Some(pool) => pool.install(|| shards.par_iter_mut().for_each(run)),
-                None => shards.iter_mut().for_each(run),
+                let (rows, ratios) = (counts.rows as f64, counts.ratios as f64);
+                stats.policy_loss += sums.policy / ratios;
+                stats.value_loss += sums.value / rows;
+                stats.entropy += sums.entropy / rows;
+                stats.approx_kl += sums.approx_kl / ratios;
+                stats.clipfrac += sums.clipped / ratios;
+                count += 1.0;
             }
-            // Sum in shard order: the same bits whatever ran where.
-            grads.copy_from_slice(&shards[0].grads);
-            let mut sums = shards[0].sums;
-            let mut d_log_std = shards[0].d_log_std;
-            for s in &shards[1..] {
-                for (a, b) in grads.iter_mut().zip(&s.grads) {
-                    *a += b;
-                }
-                for (a, b) in d_log_std.iter_mut().zip(s.d_log_std) {
-                    *a += b;
-                }
-                sums += s.sums;
-            }
-            for (a, b) in grads[log_std..log_std + 3].iter_mut().zip(d_log_std) {
-                *a += b;
-            }
-            optim.step(lr, &mut policy.values, &mut grads);
-            let (rows, ratios) = (counts.rows as f64, counts.ratios as f64);
-            stats.policy_loss += sums.policy / ratios;
-            stats.value_loss += sums.value / rows;
-            stats.entropy += sums.entropy / rows;
-            stats.approx_kl += sums.approx_kl / ratios;
-            stats.clipfrac += sums.clipped / ratios;
-            count += 1.0;
         }
+    };
+    // The whole update runs on the pool's threads, so that each minibatch's fork costs a
+    // steal rather than a hand-over from an outside thread.
+    match pool {
+        Some(pool) => pool.install(epochs),
+        None => epochs(),
     }
     stats.policy_loss /= count;
     stats.value_loss /= count;

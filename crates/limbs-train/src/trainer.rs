@@ -260,13 +260,6 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
     if let Some((saved, burn_policy)) = &saved_optimizer {
         checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
     }
-    // The update's shards run on this pool (none with one thread): the same results either way.
-    let update_pool = (cfg.env.threads > 1).then(|| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(cfg.env.threads)
-            .build()
-            .expect("thread pool")
-    });
     let mut agent = Agent::new(policy.clone(), obs_rms, ActionMode::Sampled);
     agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
     let mut collector = Collector::new(
@@ -344,153 +337,165 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         .stop_after_updates
         .unwrap_or(num_updates)
         .min(num_updates);
-    while update < stop_at {
-        update += 1;
-        // ---- collect ----
-        collector.agent.set_parameters(&policy.values);
-        let ro = collector.collect(steps_per_env)?;
-        global_step += steps_per_update;
-        // ---- optimise ----
-        let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
-        let lr = if cfg.ppo.lr_decay {
-            cfg.ppo.lr * frac
-        } else {
-            cfg.ppo.lr
-        };
-        let stats = ppo::update(
-            &mut policy,
-            &mut optim,
-            &ro,
-            &cfg.ppo,
-            lr,
-            &mut shuffle_rng,
-            update_pool.as_ref(),
-        );
-        // ---- stop a diverged run before anything of it is written ----
-        if let Some(what) = divergence(&stats, &policy) {
-            bar.finish_and_clear();
-            return Err(TrainError::Diverged {
-                update,
-                what,
-                last_checkpoint,
-            });
-        }
-        // ---- log ----
-        let elapsed = start.elapsed().as_secs_f64();
-        let sps = (global_step - start_step) as f64 / elapsed.max(1e-9);
-        let (score, norm, len) = if ro.finished.is_empty() {
-            (None, None, None)
-        } else {
-            let k = ro.finished.len() as f64;
-            (
-                Some(ro.finished.iter().map(|s| s.score).sum::<f64>() / k),
-                Some(
-                    ro.finished
-                        .iter()
-                        .map(|s| s.normalized_score(env_cfg.task, env_cfg.limb.length))
-                        .sum::<f64>()
-                        / k,
-                ),
-                Some(ro.finished.iter().map(|s| s.length as f64).sum::<f64>() / k),
-            )
-        };
-        let envs = collector.envs.envs();
-        let mean_size = envs
-            .iter()
-            .map(|e| e.episode_stats().mean_assembly_size as f64)
-            .sum::<f64>()
-            / envs.len() as f64;
-        let max_size = envs
-            .iter()
-            .map(|e| e.episode_stats().max_assembly_size)
-            .max()
-            .unwrap_or(0) as f64;
-        let mut by_size = vec![0.0; n];
-        for e in envs {
-            e.graph().count_limbs_by_assembly_size(&mut by_size);
-        }
-        by_size
-            .iter_mut()
-            .for_each(|c| *c /= (envs.len() * n) as f64);
-        let raw_reward = envs
-            .iter()
-            .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
-            .sum::<f64>()
-            / (envs.len() * n) as f64;
-        log.write(&UpdateRow {
-            global_step,
-            update,
-            sps,
-            episodic_score: score,
-            episodic_normalized_score: norm,
-            episodic_length: len,
-            mean_assembly_size: mean_size,
-            max_assembly_size: max_size,
-            limbs_by_assembly_size: by_size,
-            mean_step_reward: raw_reward,
-            learning_rate: lr,
-            policy_loss: stats.policy_loss,
-            value_loss: stats.value_loss,
-            entropy: stats.entropy,
-            approx_kl: stats.approx_kl,
-            clipfrac: stats.clipfrac,
-            explained_variance: stats
-                .explained_variance
-                .is_finite()
-                .then_some(stats.explained_variance),
-        })?;
-        bar.set_position(global_step as u64);
-        bar.set_message(format!(
-            "{sps:.0} SPS  step reward {raw_reward:.3}  eval {:.3}",
-            last_eval
-                .as_ref()
-                .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
-        ));
-        // ---- evaluate and checkpoint ----
-        let last = update == num_updates;
-        let stopping = update == stop_at;
-        if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
-            let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
-            eval_log.write(&row)?;
-            last_eval = Some(row);
-        }
-        if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0) {
-            let meta = CheckpointMeta {
-                format: "limbs-checkpoint".into(),
-                config: cfg.clone(),
-                update,
+    // The arenas' pool (none with one thread) runs the whole loop: the rollout steps on it
+    // and the update's shards fork on it, so the process has exactly `env.threads` busy
+    // threads. The same results either way.
+    let pool = collector.envs.thread_pool();
+    let mut train_loop = || -> Result<(), TrainError> {
+        while update < stop_at {
+            update += 1;
+            // ---- collect ----
+            collector.agent.set_parameters(&policy.values);
+            let ro = collector.collect(steps_per_env)?;
+            global_step += steps_per_update;
+            // ---- optimise ----
+            let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
+            let lr = if cfg.ppo.lr_decay {
+                cfg.ppo.lr * frac
+            } else {
+                cfg.ppo.lr
+            };
+            let stats = ppo::update(
+                &mut policy,
+                &mut optim,
+                &ro,
+                &cfg.ppo,
+                lr,
+                &mut shuffle_rng,
+                pool.as_deref(),
+            );
+            // ---- stop a diverged run before anything of it is written ----
+            if let Some(what) = divergence(&stats, &policy) {
+                bar.finish_and_clear();
+                return Err(TrainError::Diverged {
+                    update,
+                    what,
+                    last_checkpoint,
+                });
+            }
+            // ---- log ----
+            let elapsed = start.elapsed().as_secs_f64();
+            let sps = (global_step - start_step) as f64 / elapsed.max(1e-9);
+            let (score, norm, len) = if ro.finished.is_empty() {
+                (None, None, None)
+            } else {
+                let k = ro.finished.len() as f64;
+                (
+                    Some(ro.finished.iter().map(|s| s.score).sum::<f64>() / k),
+                    Some(
+                        ro.finished
+                            .iter()
+                            .map(|s| s.normalized_score(env_cfg.task, env_cfg.limb.length))
+                            .sum::<f64>()
+                            / k,
+                    ),
+                    Some(ro.finished.iter().map(|s| s.length as f64).sum::<f64>() / k),
+                )
+            };
+            let envs = collector.envs.envs();
+            let mean_size = envs
+                .iter()
+                .map(|e| e.episode_stats().mean_assembly_size as f64)
+                .sum::<f64>()
+                / envs.len() as f64;
+            let max_size = envs
+                .iter()
+                .map(|e| e.episode_stats().max_assembly_size)
+                .max()
+                .unwrap_or(0) as f64;
+            let mut by_size = vec![0.0; n];
+            for e in envs {
+                e.graph().count_limbs_by_assembly_size(&mut by_size);
+            }
+            by_size
+                .iter_mut()
+                .for_each(|c| *c /= (envs.len() * n) as f64);
+            let raw_reward = envs
+                .iter()
+                .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
+                .sum::<f64>()
+                / (envs.len() * n) as f64;
+            log.write(&UpdateRow {
                 global_step,
-                elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-                obs_count: collector.agent.obs_rms().count,
-                reward_scaler: collector.rewards.clone(),
-                scenario: Some(env_cfg.clone()),
-                checksum: None,
-                resume: None,
-            };
-            let resume = checkpoint::ResumeState {
-                collector: collector.state(),
-                shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),
-            };
-            checkpoint::save(
-                &ckpt_path,
-                &policy,
-                Some(&optim),
-                collector.agent.obs_rms(),
-                &meta,
-                Some(&resume),
-            )?;
-            last_checkpoint = Some(update);
-            if last {
+                update,
+                sps,
+                episodic_score: score,
+                episodic_normalized_score: norm,
+                episodic_length: len,
+                mean_assembly_size: mean_size,
+                max_assembly_size: max_size,
+                limbs_by_assembly_size: by_size,
+                mean_step_reward: raw_reward,
+                learning_rate: lr,
+                policy_loss: stats.policy_loss,
+                value_loss: stats.value_loss,
+                entropy: stats.entropy,
+                approx_kl: stats.approx_kl,
+                clipfrac: stats.clipfrac,
+                explained_variance: stats
+                    .explained_variance
+                    .is_finite()
+                    .then_some(stats.explained_variance),
+            })?;
+            bar.set_position(global_step as u64);
+            bar.set_message(format!(
+                "{sps:.0} SPS  step reward {raw_reward:.3}  eval {:.3}",
+                last_eval
+                    .as_ref()
+                    .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
+            ));
+            // ---- evaluate and checkpoint ----
+            let last = update == num_updates;
+            let stopping = update == stop_at;
+            if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
+                let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
+                eval_log.write(&row)?;
+                last_eval = Some(row);
+            }
+            if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0)
+            {
+                let meta = CheckpointMeta {
+                    format: "limbs-checkpoint".into(),
+                    config: cfg.clone(),
+                    update,
+                    global_step,
+                    elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
+                    obs_count: collector.agent.obs_rms().count,
+                    reward_scaler: collector.rewards.clone(),
+                    scenario: Some(env_cfg.clone()),
+                    checksum: None,
+                    resume: None,
+                };
+                let resume = checkpoint::ResumeState {
+                    collector: collector.state(),
+                    shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),
+                };
                 checkpoint::save(
-                    &dir.join("final.safetensors"),
+                    &ckpt_path,
                     &policy,
-                    None,
+                    Some(&optim),
                     collector.agent.obs_rms(),
                     &meta,
-                    None,
+                    Some(&resume),
                 )?;
+                last_checkpoint = Some(update);
+                if last {
+                    checkpoint::save(
+                        &dir.join("final.safetensors"),
+                        &policy,
+                        None,
+                        collector.agent.obs_rms(),
+                        &meta,
+                        None,
+                    )?;
+                }
             }
         }
+        Ok(())
+    };
+    match &pool {
+        Some(pool) => pool.install(train_loop)?,
+        None => train_loop()?,
     }
     bar.finish_and_clear();
     drop(lock);

@@ -92,7 +92,8 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
 }
 
 /// A run stopped after 3 updates and resumed gives the same metrics (but wall-clock
-/// figures), the same evaluations and the same final weights as the run left alone.
+/// figures), the same evaluations and the same final weights as the run left alone; and so
+/// does the same run on two threads.
 #[test]
 fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let tmp = std::env::temp_dir().join(format!("limbs-resume-test-{}", std::process::id()));
@@ -116,6 +117,14 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
         ..cfg.clone()
     };
     train(whole, &opts(&tmp)).unwrap();
+    // The same run on two threads (the loop on the arenas' pool, the update's shards forked
+    // on it) gives the same bits.
+    let mut two = TrainConfig {
+        name: "two-threads".into(),
+        ..cfg.clone()
+    };
+    two.env.threads = 2;
+    train(two, &opts(&tmp)).unwrap();
     let split = TrainConfig {
         name: "split".into(),
         ..cfg
@@ -142,16 +151,25 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let (a, b) = (rows("whole", "metrics"), rows("split", "metrics"));
     assert_eq!(a.len(), 6);
     assert_eq!(a, b, "metrics differ after resuming");
+    assert_eq!(
+        a,
+        rows("two-threads", "metrics"),
+        "metrics differ on two threads"
+    );
     assert_eq!(rows("whole", "eval"), rows("split", "eval"));
+    assert_eq!(rows("whole", "eval"), rows("two-threads", "eval"));
     let wa = load_model(&tmp.join("whole")).unwrap();
     let wb = load_model(&tmp.join("split")).unwrap();
-    let (ta, tb) = (
-        limbs_policy::checkpoint::export_policy(&wa.policy),
-        limbs_policy::checkpoint::export_policy(&wb.policy),
-    );
+    let w2 = load_model(&tmp.join("two-threads")).unwrap();
+    let weights = |m: &limbs_train::Loaded| limbs_policy::checkpoint::export_policy(&m.policy);
+    let (ta, tb, t2) = (weights(&wa), weights(&wb), weights(&w2));
     assert!(
         ta.iter().zip(&tb).all(|(x, y)| x.data == y.data),
         "final weights differ"
+    );
+    assert!(
+        ta.iter().zip(&t2).all(|(x, y)| x.data == y.data),
+        "final weights differ on two threads"
     );
     assert_eq!(wa.obs_rms.mean, wb.obs_rms.mean);
     let cmd = std::fs::read_to_string(tmp.join("split/command.txt")).unwrap();

@@ -1,0 +1,54 @@
+"""Throughput of the Python vector environment: `limbs.LimbsVectorEnv` stepping a batch
+of stand-up arenas with random actions drawn as `limbs bench`'s random controller draws
+them (torques uniform in [-1, 1], link with p = 0.1, unlink with p = 0.02), so that both
+measure the same physics. Prints one line per repetition and the best, in env steps/s
+summed over the batch (the figure `limbs bench` reports for its batch).
+
+    python python/benchmarks/vector_env.py [--envs 16] [--threads 2] [--steps 20000] [--repeats 3]
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+import limbs
+
+
+def random_actions(rng, shape):
+    a = rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+    a[..., 3] = np.where(rng.random(shape[:-1]) < 0.1, 1.0, -1.0)
+    a[..., 4] = np.where(rng.random(shape[:-1]) < 0.02, 1.0, -1.0)
+    return a
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--envs", type=int, default=16)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--steps", type=int, default=20000, help="env steps per repetition (summed over the batch)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--scenario", default="standup")
+    args = p.parse_args()
+    batch_steps = max(args.steps // args.envs, 50)
+    best = 0.0
+    for r in range(args.repeats):
+        env = limbs.LimbsVectorEnv(num_envs=args.envs, scenario=args.scenario, threads=args.threads,
+                                   autoreset_mode="same_step")
+        rng = np.random.default_rng(r)
+        env.reset(seed=r)
+        shape = (args.envs, env.num_limbs, 5)
+        for _ in range(50):
+            env.step(random_actions(rng, shape))
+        t0 = time.perf_counter()
+        for _ in range(batch_steps):
+            env.step(random_actions(rng, shape))
+        sps = batch_steps * args.envs / (time.perf_counter() - t0)
+        best = max(best, sps)
+        print(f"repetition {r}: {sps:.0f} env steps/s")
+        env.close()
+    print(f"best: {best:.0f} env steps/s ({args.envs} x {args.scenario}, {args.threads} threads)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,28 @@
+"""Trained models from Python: a run folder acting through the Rust agent."""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+from . import _limbs
+from .env import LimbsEnv
+
+
+def load_model(path: str, deterministic: bool = True, seed: int = 0) -> "_limbs.Model":
+    """Loads a run folder (its ``final.safetensors``, else its latest checkpoint) or a
+    checkpoint file as a :class:`limbs.Model`, acting through the Rust agent as
+    ``limbs eval`` does: ``model.act(obs["limbs"], obs["parents"])`` gives ``(N, 5)``
+    actions (or ``(E, N, 5)`` for a batch). ``deterministic`` acts on the distribution's
+    mode (the suite's setting); else it samples from a stream started by ``seed``.
+    """
+    return _limbs.Model(str(path), deterministic, seed)
+
+
+def make_test_env(
+    model: "_limbs.Model", scenario: Optional[str] = None, overrides: Sequence[str] = ()
+) -> LimbsEnv:
+    """The ``LimbsEnv`` a model is tested on for ``scenario`` (default: the one it was
+    trained on), with its body and training overrides first, then ``overrides``, as
+    ``limbs eval --model M --scenario S --set ...`` builds it."""
+    name = scenario or model.training_scenario
+    return LimbsEnv(scenario=name, config_json=model.test_config(name, list(overrides)))

@@ -1,0 +1,69 @@
+"""The single environment against Gymnasium's own checker and conventions."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import limbs
+
+
+@pytest.mark.parametrize("scenario", ["standup", "locomotion", "standup-fewer", "standup-more"])
+def test_gymnasium_check_env_passes(scenario):
+    env = limbs.LimbsEnv(scenario)
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_every_shipped_scenario_is_registered_and_makes():
+    names = limbs.scenario_names()
+    assert "standup" in names and "locomotion" in names
+    for name in names:
+        assert limbs.env_id(name) in gym.registry
+    env = gym.make("limbs/Standup-v0")
+    obs, info = env.reset(seed=3)
+    assert obs["limbs"].shape == (6, limbs.OBS_DIM) and obs["limbs"].dtype == np.float32
+    assert obs["parents"].shape == (6,) and obs["parents"].dtype == np.int64
+    assert env.action_space.shape == (6, 5)
+    env.close()
+
+
+def test_the_same_seed_gives_the_same_episode_and_no_seed_continues():
+    env = limbs.LimbsEnv("standup")
+    rng = np.random.default_rng(0)
+    acts = [rng.uniform(-1, 1, (6, 5)).astype(np.float32) for _ in range(30)]
+
+    def run(seed):
+        obs, _ = env.reset(seed=seed)
+        out = [obs["limbs"].copy()]
+        for a in acts:
+            obs, r, term, trunc, info = env.step(a)
+            out.append(obs["limbs"].copy())
+        return np.stack(out)
+
+    a, b = run(11), run(11)
+    assert np.array_equal(a, b)
+    c = run(12)
+    assert not np.array_equal(a, c)
+    first, _ = env.reset(seed=5)
+    second, _ = env.reset()
+    assert not np.array_equal(first["limbs"], second["limbs"]), "reset() continues the stream"
+
+
+def test_rewards_terminated_truncated_and_info():
+    env = limbs.LimbsEnv("standup", overrides=["episode.max_steps=7"])
+    env.reset(seed=1)
+    zero = np.zeros((6, 5), np.float32)
+    total = 0.0
+    for k in range(7):
+        obs, r, term, trunc, info = env.step(zero)
+        assert isinstance(r, float)
+        assert info["rewards"].shape == (6,)
+        assert r == pytest.approx(float(np.mean(info["rewards"].astype(np.float64))), rel=1e-12)
+        assert info["unstable"] is False and term is False
+        total += r
+        assert trunc == (k == 6)
+    assert info["episode_stats"]["length"] == 7
+    assert info["episode_stats"]["score"] == total, "the return is the CLI's score, bit for bit"
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(zero)
