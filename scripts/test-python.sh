@@ -1,45 +1,50 @@
 #!/usr/bin/env bash
-# The Python package's tests: builds `limbs-arena` (python/) into a fresh venv with maturin
-# in the dev profile (sharing `cargo test`'s build), runs pytest on it, then builds one abi3
-# wheel and imports it on the oldest and the newest CPython that pyenv has here.
+# The Python package's tests: builds one abi3 wheel of `limbs-arena` (python/) with maturin
+# in the dev profile (sharing `cargo test`'s build), installs it into a fresh venv of the
+# newest CPython pyenv has here (else PYTHON, default python3) and runs pytest there, then
+# installs the same wheel on the oldest CPython pyenv has (3.9) and steps an arena with it.
 #
-#   scripts/test-python.sh            # PYTHON (default python3) runs the tests
+#   scripts/test-python.sh
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 cd "$ROOT"
-PY=${PYTHON:-python3}
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 pip_quiet=(--quiet --disable-pip-version-check)
+PYENV_ROOT=${PYENV_ROOT:-$HOME/.pyenv}
+pyenv_python() { # minor version -> newest installed patch's python3, or nothing
+  ls -d "$PYENV_ROOT"/versions/"$1".*/bin/python3 2>/dev/null | sort -V | tail -1 || true
+}
+NEWEST=$(pyenv_python 3.13)
+OLDEST=$(pyenv_python 3.9)
+PY=${PYTHON:-${NEWEST:-python3}}
 
 "$PY" -m venv "$W/venv"
 "$W/venv/bin/pip" install "${pip_quiet[@]}" -r python/requirements-test.txt
-# The `limbs` binary for the parity tests (already built by `cargo test --workspace`).
-cargo build --locked --quiet -p limbs-cli
-export LIMBS_BIN="$ROOT/target/debug/limbs"
-(cd python && VIRTUAL_ENV="$W/venv" PATH="$W/venv/bin:$PATH" maturin develop --locked --quiet)
-(cd python && "$W/venv/bin/python" -m pytest -q -p no:cacheprovider)
-
-# One abi3 wheel for every CPython >= 3.9: build it, install and use it on the oldest and
-# the newest interpreter pyenv has here.
 (cd python && "$W/venv/bin/maturin" build --locked --quiet --profile dev --out "$W/wheel")
 wheel=$(ls "$W"/wheel/*.whl)
 echo "wheel: $(basename "$wheel")"
-PYENV_ROOT=${PYENV_ROOT:-$HOME/.pyenv}
-for v in 3.9 3.13; do
-  py=$(ls -d "$PYENV_ROOT"/versions/"$v".*/bin/python3 2>/dev/null | sort -V | tail -1 || true)
-  if [ -z "$py" ]; then
-    echo "note: no CPython $v under $PYENV_ROOT; wheel import check skipped for it"
-    continue
-  fi
-  "$py" -m venv "$W/py$v"
-  "$W/py$v/bin/pip" install "${pip_quiet[@]}" "$wheel"
-  "$W/py$v/bin/python" - <<'PY'
+"$W/venv/bin/pip" install "${pip_quiet[@]}" --no-deps "$wheel"
+# The `limbs` binary for the parity tests (already built by `cargo test --workspace`).
+cargo build --locked --quiet -p limbs-cli
+export LIMBS_BIN="$ROOT/target/debug/limbs"
+# From python/tests, so that `limbs` is the installed wheel, not the source folder.
+(cd python/tests && "$W/venv/bin/python" -m pytest -q -p no:cacheprovider --rootdir . -c ../pyproject.toml .)
+
+if [ -z "$OLDEST" ]; then
+  echo "note: no CPython 3.9 under $PYENV_ROOT; the oldest-Python wheel check is skipped"
+  exit 0
+fi
+"$OLDEST" -m venv "$W/oldest"
+"$W/oldest/bin/pip" install "${pip_quiet[@]}" "$wheel"
+"$W/oldest/bin/python" - <<'PY'
 import sys, numpy as np, gymnasium as gym, limbs
 env = gym.make("limbs/Standup-v0")
 obs, _ = env.reset(seed=0)
 obs, r, term, trunc, info = env.step(env.action_space.sample())
 assert obs["limbs"].shape == (6, limbs.OBS_DIM) and isinstance(r, float)
-print(f"CPython {sys.version.split()[0]}: limbs imports and steps (gymnasium {gym.__version__})")
+v = limbs.LimbsVectorEnv(num_envs=2, threads=2)
+v.reset(seed=0)
+v.step(np.zeros((2, 6, 5), np.float32))
+print(f"CPython {sys.version.split()[0]}: the wheel imports and steps (gymnasium {gym.__version__})")
 PY
-done

@@ -67,3 +67,14 @@ def test_rewards_terminated_truncated_and_info():
     assert info["episode_stats"]["score"] == total, "the return is the CLI's score, bit for bit"
     with pytest.raises(RuntimeError, match="reset"):
         env.step(zero)
+
+
+def test_a_scenario_file_and_overrides(root, tmp_path):
+    text = (root / "scenarios" / "standup.toml").read_text()
+    path = tmp_path / "mine.toml"
+    path.write_text(text)
+    env = limbs.LimbsEnv(str(path), overrides=["episode.num_limbs=4"])
+    obs, _ = env.reset(seed=0)
+    assert obs["limbs"].shape == (4, limbs.OBS_DIM) and env.action_space.shape == (4, 5)
+    same = limbs.LimbsEnv("standup", overrides=["episode.num_limbs=4"])
+    assert np.array_equal(same.reset(seed=0)[0]["limbs"], obs["limbs"])

@@ -117,3 +117,39 @@ def test_slot_k_equals_a_single_arena_seeded_as_the_trainer_seeds_it(threads):
             o, r, term, trunc, info = single.step(a[k])
             assert np.array_equal(o["limbs"], batch[t + 1][k]), f"slot {k}, step {t}"
             assert np.array_equal(info["rewards"], rewards[t][k])
+
+
+@pytest.mark.parametrize("mode", ["next_step", "same_step"])
+def test_matches_gymnasiums_own_sync_vector_env_over_single_arenas(mode):
+    """Gymnasium's reference vector env (SyncVectorEnv over LimbsEnv) and ours, stepped with
+    the same actions through several autoresets, give the same observations, rewards and
+    flags: our batch follows Gymnasium's autoreset semantics exactly."""
+    from gymnasium.utils.env_checker import data_equivalence
+    from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+    over = ["episode.max_steps=4"]
+    e, seed = 3, 21
+    ours = limbs.LimbsVectorEnv(num_envs=e, overrides=over, threads=2, autoreset_mode=mode)
+    ref = SyncVectorEnv([lambda: limbs.LimbsEnv("standup", overrides=over)] * e,
+                        autoreset_mode=AutoresetMode.NEXT_STEP if mode == "next_step" else AutoresetMode.SAME_STEP)
+    assert ours.single_observation_space == ref.single_observation_space
+    assert ours.single_action_space == ref.single_action_space
+    a, _ = ours.reset(seed=seed)
+    b, _ = ref.reset(seed=[limbs.env_seed(seed, k) for k in range(e)])
+    assert data_equivalence(a, b)
+    rng = np.random.default_rng(5)
+    for t in range(13):
+        act = random_actions(rng, (e, 6, 5))
+        oa, ra, ta, tra, ia = ours.step(act)
+        ob, rb, tb, trb, ib = ref.step(act)
+        assert data_equivalence(oa, ob), f"observations differ at step {t}"
+        assert np.array_equal(ra, rb) and np.array_equal(ta, tb) and np.array_equal(tra, trb), t
+        if mode == "same_step" and tra.any():
+            for k in np.flatnonzero(tra):
+                assert data_equivalence(ia["final_obs"][k], ib["final_obs"][k])
+    # Gymnasium's vector observation wrappers accept only the modes they support, by metadata.
+    if mode == "next_step":
+        gym.wrappers.vector.TransformObservation(ours, lambda o: o, ours.observation_space)
+    else:
+        with pytest.raises(ValueError, match="autoreset_mode"):
+            gym.wrappers.vector.TransformObservation(ours, lambda o: o, ours.observation_space)
