@@ -21,9 +21,7 @@ def main():
     p.add_argument("--timesteps", type=int, default=100_000)
     p.add_argument("--n-envs", type=int, default=8)
     args = p.parse_args()
-    # SB3 asks for render_mode="rgb_array" unless told otherwise; the arena renders through
-    # `limbs record` / `limbs render`, not through Gymnasium's render().
-    venv = make_vec_env(args.env_id, n_envs=args.n_envs, seed=0, env_kwargs={"render_mode": None})
+    venv = make_vec_env(args.env_id, n_envs=args.n_envs, seed=0)
     model = PPO("MultiInputPolicy", venv, n_steps=256, batch_size=256, gamma=0.995, verbose=1)
     model.learn(total_timesteps=args.timesteps)
     env = gym.make(args.env_id)

@@ -45,7 +45,7 @@ class LimbsEnv(gym.Env):
     without a seed continues the arena's random stream (the first one starts from seed 0).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(
         self,
@@ -54,10 +54,10 @@ class LimbsEnv(gym.Env):
         render_mode: Optional[str] = None,
         config_json: Optional[str] = None,
     ):
-        if render_mode is not None:
+        if render_mode not in (None, "rgb_array"):
             raise ValueError(
-                f"render_mode {render_mode!r} is not supported; record episodes with "
-                "`limbs record` and watch them with `limbs view`"
+                f"render_mode {render_mode!r} is not supported; expected None or 'rgb_array' "
+                "(3D replays: `limbs record --html`)"
             )
         if config_json is not None:
             self._arena = _limbs.Arena.from_json(config_json, 0, scenario)
@@ -67,7 +67,8 @@ class LimbsEnv(gym.Env):
         self.num_limbs = self._arena.num_limbs
         self.observation_space = observation_space(self.num_limbs)
         self.action_space = action_space(self.num_limbs)
-        self.render_mode = None
+        self.render_mode = render_mode
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / self._arena.dt)}
         self._shape = (self.num_limbs, _limbs.ACTION_DIM)
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
@@ -82,6 +83,13 @@ class LimbsEnv(gym.Env):
         if terminated or truncated:
             info["episode_stats"] = self._arena.episode_stats()
         return {"limbs": obs, "parents": parents}, reward, terminated, truncated, info
+
+    def render(self):
+        """With ``render_mode="rgb_array"``: the arena as ``(360, 480, 3)`` uint8 RGB, drawn by
+        the software renderer of ``limbs render`` (a camera following the limbs)."""
+        if self.render_mode == "rgb_array":
+            return self._arena.render(480, 360)
+        return None
 
     def episode_stats(self) -> dict:
         """Totals of the current episode (score, normalized score, length, assembly sizes)."""

@@ -10,9 +10,23 @@ import limbs
 
 @pytest.mark.parametrize("scenario", ["standup", "locomotion", "standup-fewer", "standup-more"])
 def test_gymnasium_check_env_passes(scenario):
-    env = limbs.LimbsEnv(scenario)
-    check_env(env, skip_render_check=True)
+    # Made through the registry (so that the checker also tries the other render modes).
+    env = gym.make(limbs.env_id(scenario), render_mode="rgb_array").unwrapped
+    check_env(env)
     env.close()
+
+
+def test_rgb_array_rendering():
+    env = limbs.LimbsEnv("standup", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
+    assert frame.std() > 5, "a picture, not a blank"
+    env.step(np.ones((6, 5), np.float32))
+    assert np.array_equal(env.render(), env.render()), "the same state, the same pixels"
+    assert limbs.LimbsEnv("standup").render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        limbs.LimbsEnv("standup", render_mode="human")
 
 
 def test_every_shipped_scenario_is_registered_and_makes():

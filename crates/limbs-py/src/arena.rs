@@ -1,7 +1,7 @@
 //! `Arena`: one environment of N limbs.
 
 use limbs_sim::{Env, EnvConfig, Task, OBS_DIM};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -129,6 +129,31 @@ impl Arena {
         d.set_item("max_assembly_size", s.max_assembly_size)?;
         d.set_item("unstable", s.unstable)?;
         Ok(d)
+    }
+
+    /// The arena as the software renderer of `limbs render` draws it (a camera following the
+    /// limbs' centroid; colour = assembly, dark = motor end, white = free end): `(height,
+    /// width, 3)` uint8 RGB. `width` and `height` in pixels, 16..=4096.
+    #[pyo3(signature = (width = 480, height = 360))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        width: usize,
+        height: usize,
+    ) -> PyResult<Bound<'py, PyArray3<u8>>> {
+        let env = self.env()?;
+        let rec = limbs_sim::record::Recorder::new(env, &self.scenario, "python", 0).finish(env);
+        let view_err =
+            |e: limbs_viewer::ViewerError| pyo3::exceptions::PyValueError::new_err(e.to_string());
+        let data = limbs_viewer::ReplayData::from_recording(&rec).map_err(view_err)?;
+        let opts = limbs_viewer::RenderOptions {
+            width,
+            height,
+            ..Default::default()
+        };
+        let mut renderer = limbs_viewer::render::Renderer::new(&data, opts).map_err(view_err)?;
+        let px: Vec<u8> = renderer.frame(0).into_iter().flatten().collect();
+        Ok(PyArray1::from_vec(py, px).reshape([height, width, 3])?)
     }
 
     /// Frees the arena; any later call raises `ClosedError`. Closing twice is allowed.
