@@ -153,7 +153,7 @@ impl Arena {
         };
         let mut renderer = limbs_viewer::render::Renderer::new(&data, opts).map_err(view_err)?;
         let px: Vec<u8> = renderer.frame(0).into_iter().flatten().collect();
-        Ok(PyArray1::from_vec(py, px).reshape([height, width, 3])?)
+        PyArray1::from_vec(py, px).reshape([height, width, 3])
     }
 
     /// Frees the arena; any later call raises `ClosedError`. Closing twice is allowed.
