@@ -25,9 +25,11 @@ PY=${PYTHON:-${NEWEST:-python3}}
 wheel=$(ls "$W"/wheel/*.whl)
 echo "wheel: $(basename "$wheel")"
 "$W/venv/bin/pip" install "${pip_quiet[@]}" --no-deps "$wheel"
-# The `limbs` binary for the parity tests (already built by `cargo test --workspace`).
-cargo build --locked --quiet -p limbs-cli
-export LIMBS_BIN="$ROOT/target/debug/limbs"
+# The `limbs` binary for the parity tests: the one `cargo test --workspace` (or `cargo run`)
+# built, else built now (a `cargo build -p limbs-cli` after `cargo test --workspace` would
+# resolve features for the binary alone and rebuild much of the tree).
+export LIMBS_BIN=${LIMBS_BIN:-$ROOT/target/debug/limbs}
+[ -x "$LIMBS_BIN" ] || cargo build --locked --quiet -p limbs-cli
 # From python/tests, so that `limbs` is the installed wheel, not the source folder.
 (cd python/tests && "$W/venv/bin/python" -m pytest -q -p no:cacheprovider --rootdir . -c ../pyproject.toml .)
 
