@@ -12,6 +12,14 @@ from . import _limbs
 from ._actions import as_actions
 
 
+def make_arena(scenario: str, overrides: Sequence[str], config_json: Optional[str]) -> "_limbs.Arena":
+    """The native arena of ``scenario`` with ``overrides``, or of a resolved config given as
+    JSON (``limbs.Model.test_config``'s output; ``scenario`` then only labels it)."""
+    if config_json is not None:
+        return _limbs.Arena.from_json(config_json, 0, scenario)
+    return _limbs.Arena(scenario, list(overrides), 0)
+
+
 def observation_space(num_limbs: int) -> spaces.Dict:
     """The observation space of an arena of ``num_limbs`` limbs.
 
@@ -59,10 +67,7 @@ class LimbsEnv(gym.Env):
                 f"render_mode {render_mode!r} is not supported; expected None or 'rgb_array' "
                 "(3D replays: `limbs record --html`)"
             )
-        if config_json is not None:
-            self._arena = _limbs.Arena.from_json(config_json, 0, scenario)
-        else:
-            self._arena = _limbs.Arena(scenario, list(overrides), 0)
+        self._arena = make_arena(scenario, overrides, config_json)
         self.scenario = scenario
         self.num_limbs = self._arena.num_limbs
         self.observation_space = observation_space(self.num_limbs)

@@ -13,6 +13,7 @@ from pettingzoo import ParallelEnv
 
 from . import _limbs
 from ._actions import as_actions
+from .env import make_arena
 
 
 class LimbsParallelEnv(ParallelEnv):
@@ -37,10 +38,7 @@ class LimbsParallelEnv(ParallelEnv):
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported")
-        if config_json is not None:
-            self._arena = _limbs.Arena.from_json(config_json, 0, scenario)
-        else:
-            self._arena = _limbs.Arena(scenario, list(overrides), 0)
+        self._arena = make_arena(scenario, overrides, config_json)
         self.render_mode = None
         n = self._arena.num_limbs
         self.num_limbs = n
@@ -62,7 +60,7 @@ class LimbsParallelEnv(ParallelEnv):
     def action_space(self, agent):
         return self._act_space
 
-    def _infos(self, rewards=None):
+    def _infos(self):
         infos = {}
         for i, a in enumerate(self.possible_agents):
             p = int(self._parents[i])

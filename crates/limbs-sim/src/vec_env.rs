@@ -235,16 +235,24 @@ impl VecEnv {
         }
     }
 
+    /// Starts a new episode in environment `k` (its stream restarted from `seed`, or
+    /// continued) and clears what the batch holds of its last step: no pending reset, flags
+    /// false, rewards 0. The observation buffer is refreshed by the caller ([`Self::gather`]).
+    fn reset_slot(&mut self, k: usize, seed: Option<u64>) {
+        let n = self.num_limbs;
+        self.envs[k].reset(seed);
+        self.pending_reset[k] = false;
+        self.outcomes[k] = StepOutcome::default();
+        self.rewards[k * n..(k + 1) * n]
+            .iter_mut()
+            .for_each(|r| *r = 0.0);
+    }
+
     /// Resets every environment; with `Some(seed)` they restart from [`env_seed`] streams.
     pub fn reset(&mut self, seed: Option<u64>) {
-        for (k, env) in self.envs.iter_mut().enumerate() {
-            env.reset(seed.map(|s| env_seed(s, k)));
+        for k in 0..self.envs.len() {
+            self.reset_slot(k, seed.map(|s| env_seed(s, k)));
         }
-        self.pending_reset.iter_mut().for_each(|p| *p = false);
-        self.outcomes
-            .iter_mut()
-            .for_each(|o| *o = StepOutcome::default());
-        self.rewards.iter_mut().for_each(|r| *r = 0.0);
         self.finished.clear();
         self.gather();
     }
@@ -260,13 +268,7 @@ impl VecEnv {
                 &format!("0..{e} (the batch's num_envs)"),
             ));
         }
-        let n = self.num_limbs;
-        self.envs[k].reset(seed);
-        self.pending_reset[k] = false;
-        self.outcomes[k] = StepOutcome::default();
-        self.rewards[k * n..(k + 1) * n]
-            .iter_mut()
-            .for_each(|r| *r = 0.0);
+        self.reset_slot(k, seed);
         self.gather();
         Ok(())
     }
@@ -283,16 +285,8 @@ impl VecEnv {
                 &format!("{} (the batch's num_envs)", self.envs.len()),
             ));
         }
-        let n = self.num_limbs;
-        for (k, env) in self.envs.iter_mut().enumerate() {
-            if mask[k] {
-                env.reset(seed.map(|s| env_seed(s, k)));
-                self.pending_reset[k] = false;
-                self.outcomes[k] = StepOutcome::default();
-                self.rewards[k * n..(k + 1) * n]
-                    .iter_mut()
-                    .for_each(|r| *r = 0.0);
-            }
+        for k in (0..mask.len()).filter(|&k| mask[k]) {
+            self.reset_slot(k, seed.map(|s| env_seed(s, k)));
         }
         self.gather();
         Ok(())
