@@ -3,6 +3,7 @@
 # in the dev profile (sharing `cargo test`'s build), installs it into a fresh venv of the
 # newest CPython pyenv has here (else PYTHON, default python3) and runs pytest there, then
 # installs the same wheel on the oldest CPython pyenv has (3.9) and steps an arena with it.
+# Ray (python/requirements-ray.txt) goes into the test venv for the cluster tests.
 #
 #   scripts/test-python.sh
 set -euo pipefail
@@ -21,7 +22,11 @@ PY=${PYTHON:-${NEWEST:-python3}}
 
 "$PY" -m venv "$W/venv"
 "$W/venv/bin/pip" install "${pip_quiet[@]}" -r python/requirements-test.txt
+# Ray (the optional `ray` extra, for tests/test_cluster.py) installs while the wheel builds.
+"$W/venv/bin/pip" install "${pip_quiet[@]}" -r python/requirements-ray.txt > "$W/ray-install.log" 2>&1 &
+ray_install=$!
 (cd python && "$W/venv/bin/maturin" build --locked --quiet --profile dev --out "$W/wheel")
+wait "$ray_install" || { cat "$W/ray-install.log"; exit 1; }
 wheel=$(ls "$W"/wheel/*.whl)
 echo "wheel: $(basename "$wheel")"
 "$W/venv/bin/pip" install "${pip_quiet[@]}" --no-deps "$wheel"

@@ -45,13 +45,23 @@ def check_against_reference(run_dir, scenario="standup"):
         clear = np.abs(out[:, 3:5]) > tol
         theirs = np.where(out[:, 3:5] > 0, 1.0, -1.0)
         assert np.array_equal(ours[:, 3:5][clear], theirs[clear])
-    # A batch of arenas acts as each arena alone.
+    # A batch of arenas acts as each arena alone: bit for bit with the AVX-512 kernel; with
+    # the gemm crate's (CPUs without AVX-512), whose blocking follows the row count, within
+    # the same float32 tolerance, the link switches equal wherever they are clear of zero.
     obs = np.stack([d[0] for d in data[:4]])
     parents = np.stack([d[1] for d in data[:4]])
     batch = model.act(obs, parents)
     assert batch.shape == (4, 6, 5)
     for k in range(4):
-        assert np.array_equal(batch[k], model.act(obs[k], parents[k]))
+        alone = model.act(obs[k], parents[k])
+        if limbs._limbs.matmul_kernel() == "avx512":
+            assert np.array_equal(batch[k], alone)
+            continue
+        out, scale = ref.outputs_and_scale(obs[k], parents[k])
+        tol = 1e-5 * np.maximum(1.0, scale)[:, None]
+        assert (np.abs(batch[k][:, :3] - alone[:, :3]) <= tol).all()
+        clear = np.abs(out[:, 3:5]) > tol
+        assert np.array_equal(batch[k][:, 3:5][clear], alone[:, 3:5][clear])
 
 
 @pytest.mark.parametrize("method", ["dgn", "dgn-nomsg", "dgn-static", "monolithic-dynamic"])

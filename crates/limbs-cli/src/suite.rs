@@ -1,5 +1,7 @@
 //! `limbs suite`: the options of `limbs_report::suite`, a progress bar, and what it wrote.
 
+use std::path::Path;
+
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use limbs_report::suite::{self, SuiteSpec};
@@ -32,6 +34,22 @@ pub struct SuiteArgs {
     /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
     #[arg(long, default_value_t = 12)]
     limb_sweep: usize,
+    /// Print the plan (every pair's key and model folder, and the models skipped) as JSON
+    /// and stop: what a scheduler shards (`python -m limbs.cluster suite` does).
+    #[arg(long, conflicts_with_all = ["only", "cells_out", "from_cells"])]
+    plan: bool,
+    /// Evaluate only this pair of the plan (`task/method/seed/scenario[@limbs]`; repeatable).
+    /// Needs `--cells-out`: a shard writes cells, not tables.
+    #[arg(long, value_name = "KEY", requires = "cells_out")]
+    only: Vec<String>,
+    /// Write each evaluated pair as its own JSON file in this folder instead of the tables.
+    #[arg(long, value_name = "DIR", conflicts_with = "from_cells")]
+    cells_out: Option<String>,
+    /// Evaluate nothing: read every pair's cell from this folder (written by shards with
+    /// `--cells-out`) and write the tables from them, byte-identical to an unsharded run
+    /// with the same options.
+    #[arg(long, value_name = "DIR")]
+    from_cells: Option<String>,
 }
 
 impl From<&SuiteArgs> for SuiteSpec {
@@ -53,16 +71,30 @@ impl From<&SuiteArgs> for SuiteSpec {
 pub fn run(args: &SuiteArgs) -> Result<()> {
     let spec = SuiteSpec::from(args);
     let plan = suite::SuitePlan::new(&spec)?;
-    let bar = ProgressBar::new(plan.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
-            .expect("template"),
-    );
-    let results = suite::evaluate_all(&spec, &plan, &|label| {
-        bar.set_message(label.to_string());
-        bar.inc(1);
-    })?;
-    bar.finish_and_clear();
+    if args.plan {
+        let skipped: Vec<serde_json::Value> = plan
+            .skipped
+            .iter()
+            .map(|(dir, why)| serde_json::json!({"model": dir, "why": why}))
+            .collect();
+        let json = serde_json::json!({"pairs": plan.pairs(), "skipped": skipped});
+        println!("{}", serde_json::to_string_pretty(&json)?);
+        return Ok(());
+    }
+    let plan = if args.only.is_empty() {
+        plan
+    } else {
+        plan.only(&args.only)?
+    };
+    let results = match &args.from_cells {
+        Some(dir) => suite::read_cells(Path::new(dir), &plan)?,
+        None => evaluate(&spec, &plan)?,
+    };
+    if let Some(dir) = &args.cells_out {
+        let n = suite::write_cells(Path::new(dir), &results)?;
+        println!("{n} evaluations -> {dir}/ (one JSON file per pair)");
+        return Ok(());
+    }
     let written = suite::write_all(&spec, &results)?;
     println!(
         "{} evaluations -> {}/table1.md, table2.md, tables.csv, results.csv, results.json",
@@ -82,6 +114,26 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
             args.out
         );
     }
+    fail_on_skipped(&plan)
+}
+
+/// Evaluates every pair of `plan` with a progress bar.
+fn evaluate(spec: &SuiteSpec, plan: &suite::SuitePlan) -> Result<suite::SuiteResults> {
+    let bar = ProgressBar::new(plan.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations  {msg}  ETA {eta}")
+            .expect("template"),
+    );
+    let results = suite::evaluate_all(spec, plan, &|label| {
+        bar.set_message(label.to_string());
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    Ok(results)
+}
+
+/// Lists the models the plan left out and fails, after the tables of the others are written.
+fn fail_on_skipped(plan: &suite::SuitePlan) -> Result<()> {
     if !plan.skipped.is_empty() {
         for (dir, why) in &plan.skipped {
             eprintln!("skipped {}: {why}", dir.display());

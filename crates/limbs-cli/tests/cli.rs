@@ -437,6 +437,126 @@ fn suite_writes_both_tables_deterministically() {
     std::fs::remove_dir_all(&base).ok();
 }
 
+/// Every file of `dir`, by name, with its bytes.
+fn files_of(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&p).unwrap())
+        })
+        .collect()
+}
+
+/// The suite in shards (`--plan`, then `--only ... --cells-out`, then `--from-cells`), as
+/// `python -m limbs.cluster suite` runs it, writes the same bytes as one `limbs suite`.
+#[test]
+fn suite_in_shards_writes_the_same_files_as_one_run() {
+    let base = std::env::temp_dir().join(format!("limbs-cli-shards-{}", std::process::id()));
+    let models = base.join("models");
+    let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models");
+    for run in ["standup/dgn/seed0", "standup/monolithic-dynamic/seed0"] {
+        let dir = models.join(run);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["config.toml", "final.safetensors"] {
+            std::fs::copy(format!("{shipped}/{run}/{f}"), dir.join(f)).unwrap();
+        }
+    }
+    let out = base.join("results");
+    let common = |extra: &[&str]| {
+        let mut a = vec![
+            "suite",
+            "--models",
+            models.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--steps",
+            "20",
+            "--limb-sweep",
+            "2",
+        ];
+        a.extend_from_slice(extra);
+        let o = limbs(&a);
+        assert!(
+            o.status.success(),
+            "{a:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        String::from_utf8(o.stdout).unwrap()
+    };
+    common(&[]);
+    let whole = files_of(&out);
+    std::fs::remove_dir_all(&out).unwrap();
+
+    let plan: serde_json::Value = serde_json::from_str(&common(&["--plan"])).unwrap();
+    let keys: Vec<&str> = plan["pairs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["key"].as_str().unwrap())
+        .collect();
+    // standup, standup-more, standup-fewer and the other three rows of standup's sections,
+    // for both models, plus the DGN's sweep over 1 and 2 limbs.
+    assert!(keys.contains(&"standup/dgn/seed0/standup@2"), "{keys:?}");
+    assert!(keys.contains(&"standup/monolithic-dynamic/seed0/standup-more"));
+    let cells = base.join("cells");
+    let cells_arg = cells.to_str().unwrap();
+    for shard in keys.chunks(keys.len().div_ceil(3)) {
+        let mut a = vec!["--cells-out", cells_arg];
+        for k in shard {
+            a.extend(["--only", k]);
+        }
+        common(&a);
+    }
+    common(&["--from-cells", cells_arg]);
+    let merged = files_of(&out);
+    assert_eq!(
+        whole.keys().collect::<Vec<_>>(),
+        merged.keys().collect::<Vec<_>>()
+    );
+    for (name, bytes) in &whole {
+        assert!(&merged[name] == bytes, "{name} differs");
+    }
+    // A shard naming a pair the plan lacks, and a merge missing a cell, are errors.
+    let bad = limbs(&[
+        "suite",
+        "--models",
+        models.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--only",
+        "standup/dgn/seed9/standup",
+        "--cells-out",
+        cells_arg,
+    ]);
+    let text = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && text.contains("standup/dgn/seed9/standup"),
+        "{text}"
+    );
+    std::fs::remove_file(cells.join("standup+dgn+seed0+standup@2.json")).unwrap();
+    let missing = limbs(&[
+        "suite",
+        "--models",
+        models.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--limb-sweep",
+        "2",
+        "--from-cells",
+        cells_arg,
+    ]);
+    let text = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        !missing.status.success() && text.contains("standup/dgn/seed0/standup@2"),
+        "{text}"
+    );
+    std::fs::remove_dir_all(&base).ok();
+}
+
 /// Issue 17's probes (`scripts/reliability-probes.sh`: run folders used twice or at once,
 /// edited configs, divergence, lost final models, corrupt or foreign checkpoints, broken
 /// recordings, bad cameras, empty or oversized inputs, a closed pipe) against this build:

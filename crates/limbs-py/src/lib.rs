@@ -58,6 +58,18 @@ fn scenario_config(scenario: &str, overrides: Vec<String>) -> PyResult<String> {
     serde_json::to_string(&cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
+/// The matrix-product kernel the policies act with on this CPU: `"avx512"` (the hand-written
+/// kernel, whose every output row is the same whatever the number of rows) or `"gemm"` (the
+/// `gemm` crate, whose blocking depends on the row count, so that a batch of arenas can
+/// differ from each arena alone in the last bits of float32).
+#[pyfunction]
+fn matmul_kernel() -> &'static str {
+    match limbs_policy::fused::linalg::kernel() {
+        limbs_policy::fused::linalg::Kernel::Avx512 => "avx512",
+        limbs_policy::fused::linalg::Kernel::GemmCrate => "gemm",
+    }
+}
+
 /// The module.
 #[pymodule]
 fn _limbs(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -70,5 +82,6 @@ fn _limbs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_names, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_config, m)?)?;
+    m.add_function(wrap_pyfunction!(matmul_kernel, m)?)?;
     Ok(())
 }

@@ -26,7 +26,7 @@ use limbs_sim::evaluation::mean_std;
 use limbs_sim::{evaluate, Controller, EvalSpec};
 use limbs_train::load_model;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::{io_err, ReportError};
 
@@ -206,7 +206,7 @@ impl Default for SuiteSpec {
 }
 
 /// One evaluated (model, scenario) pair.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Cell {
     /// Task folder.
     pub task: String,
@@ -232,7 +232,7 @@ pub struct Cell {
 }
 
 /// Mean and standard deviation over episodes.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Stats {
     /// Mean.
     pub mean: f64,
@@ -685,6 +685,123 @@ impl SuitePlan {
     pub fn is_empty(&self) -> bool {
         self.jobs.is_empty()
     }
+
+    /// Every evaluation of the plan by its key ([`pair_key`]) with the folder of its model,
+    /// in the plan's order: what a scheduler shards (one job per pair).
+    pub fn pairs(&self) -> Vec<PlannedPair> {
+        self.jobs
+            .iter()
+            .map(|(key, dir)| PlannedPair {
+                key: key_string(key),
+                model: dir.clone(),
+            })
+            .collect()
+    }
+
+    /// The plan narrowed to the pairs named by `keys` (as [`SuitePlan::pairs`] names them);
+    /// a key the plan does not hold is an error that names it.
+    pub fn only(mut self, keys: &[String]) -> Result<Self> {
+        let known: Vec<String> = self.jobs.iter().map(|(k, _)| key_string(k)).collect();
+        if let Some(bad) = keys.iter().find(|k| !known.contains(k)) {
+            return Err(ReportError::InvalidOption {
+                field: "only".into(),
+                value: bad.clone(),
+                expected: format!(
+                    "a pair of this models tree's plan (`limbs suite --plan` lists its {}), as task/method/seed/scenario[@limbs]",
+                    known.len()
+                ),
+            });
+        }
+        self.jobs.retain(|(k, _)| keys.contains(&key_string(k)));
+        Ok(self)
+    }
+}
+
+/// One evaluation of a [`SuitePlan`]: its key and the model folder it evaluates.
+#[derive(Debug, Clone, Serialize)]
+pub struct PlannedPair {
+    /// `task/method/seed/scenario`, with `@k` appended for the limb sweep's `k` limbs.
+    pub key: String,
+    /// The model's run folder, as found under the models root.
+    pub model: PathBuf,
+}
+
+fn key_string((task, method, seed, scenario, limbs): &Key) -> String {
+    let sweep = limbs.map(|k| format!("@{k}")).unwrap_or_default();
+    format!("{task}/{method}/{seed}/{scenario}{sweep}")
+}
+
+/// The key of an evaluated cell, as [`SuitePlan::pairs`] names its pair.
+pub fn pair_key(c: &Cell) -> String {
+    key_string(&(
+        c.task.clone(),
+        c.method.clone(),
+        c.seed.clone(),
+        c.scenario.clone(),
+        c.limbs,
+    ))
+}
+
+/// The file a cell is stored in by [`write_cells`]: its key with `/` as `+`, `.json`.
+fn cell_file(key: &str) -> String {
+    format!("{}.json", key.replace('/', "+"))
+}
+
+/// Writes every evaluated cell of `results` as its own JSON file in `dir` (named after its
+/// pair's key), for [`read_cells`] to gather: how shards of a suite run travel.
+/// Returns the number of files written.
+pub fn write_cells(dir: &Path, results: &SuiteResults) -> Result<usize> {
+    std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))?;
+    let cells: Vec<&Cell> = results.cells.iter().chain(&results.sweep).collect();
+    for c in &cells {
+        let path = dir.join(cell_file(&pair_key(c)));
+        let text = serde_json::to_string_pretty(c).expect("serialisable");
+        std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
+    }
+    Ok(cells.len())
+}
+
+/// The cells of every pair of `plan`, read from the files [`write_cells`] wrote in `dir`
+/// (by any number of shards): the same [`SuiteResults`] as [`evaluate_all`] gives, so the
+/// tables [`write_all`] writes from them are byte-identical. A pair without its file, or a
+/// file holding another pair, is an error that names it.
+pub fn read_cells(dir: &Path, plan: &SuitePlan) -> Result<SuiteResults> {
+    let mut all = Vec::with_capacity(plan.len());
+    for (key, _) in &plan.jobs {
+        let key = key_string(key);
+        let path = dir.join(cell_file(&key));
+        let text = std::fs::read_to_string(&path).map_err(|e| {
+            io_err(
+                &path,
+                format!("{e} (the cell of pair {key}: was it evaluated into this folder?)"),
+            )
+        })?;
+        let cell: Cell = serde_json::from_str(&text)
+            .map_err(|e| io_err(&path, format!("not a suite cell: {e}")))?;
+        if pair_key(&cell) != key {
+            return Err(io_err(
+                &path,
+                format!("holds the cell of {}, not of {key}", pair_key(&cell)),
+            ));
+        }
+        all.push(cell);
+    }
+    Ok(sorted_results(all))
+}
+
+/// Sorts cells by (task, method, seed, scenario, limbs) and splits off the limb sweep's.
+fn sorted_results(mut all: Vec<Cell>) -> SuiteResults {
+    all.sort_by(|a, b| {
+        (&a.task, &a.method, &a.seed, &a.scenario, a.limbs).cmp(&(
+            &b.task,
+            &b.method,
+            &b.seed,
+            &b.scenario,
+            b.limbs,
+        ))
+    });
+    let (sweep, cells): (Vec<Cell>, Vec<Cell>) = all.into_iter().partition(|c| c.limbs.is_some());
+    SuiteResults { cells, sweep }
 }
 
 /// Evaluates every pair of `plan` (both tables and the limb sweep), `args.jobs` at once;
@@ -725,18 +842,9 @@ pub fn evaluate_all(
                 Ok(())
             })
     })?;
-    let mut all = done.into_inner().expect("no panic while holding it");
-    all.sort_by(|a, b| {
-        (&a.task, &a.method, &a.seed, &a.scenario, a.limbs).cmp(&(
-            &b.task,
-            &b.method,
-            &b.seed,
-            &b.scenario,
-            b.limbs,
-        ))
-    });
-    let (sweep, cells): (Vec<Cell>, Vec<Cell>) = all.into_iter().partition(|c| c.limbs.is_some());
-    Ok(SuiteResults { cells, sweep })
+    Ok(sorted_results(
+        done.into_inner().expect("no panic while holding it"),
+    ))
 }
 
 /// Writes the tables (`table1.md`, `table2.md`, `tables.csv`), every cell
