@@ -106,9 +106,13 @@ class Sweep:
         max_failures = 3               # Tune retries of a failed trial
         [grid]                         # --set grids: every combination is a trial
         "ppo.lr" = [3e-4, 1e-4]
+        [[variant]]                    # named sets of --set values: each one is a trial
+        name = "torque15"              # (and each combination with the grid)
+        set = ["env.overrides=['limb.max_torque=15']"]
 
     Trials land in ``<out>/<task>/<method>/seed<k>/`` (a models tree ``limbs suite`` reads),
-    under ``<out>/<key=value,...>/`` when there is a grid.
+    under ``<out>/<variant>/`` with variants and ``<out>/[<variant>,]<key=value,...>/`` with
+    a grid.
     """
 
     name: str
@@ -128,7 +132,7 @@ class Sweep:
 
     @staticmethod
     def from_dict(doc: Dict[str, Any], base: pathlib.Path = pathlib.Path("."), source: str = "sweep") -> "Sweep":
-        known = {"name", "configs", "tasks", "methods", "seeds", "set", "grid", "max_failures"}
+        known = {"name", "configs", "tasks", "methods", "seeds", "set", "grid", "variant", "max_failures"}
         unknown = sorted(set(doc) - known)
         if unknown:
             raise SweepError(f"{source}: unknown field(s) {unknown}; expected some of {sorted(known)}")
@@ -161,9 +165,29 @@ class Sweep:
         if not isinstance(name, str) or not name or "/" in name:
             raise SweepError(f"{source}: `name` = {name!r}; expected a non-empty string without `/`")
 
+        variants = doc.get("variant", [])
+        ok = isinstance(variants, list) and all(
+            isinstance(v, dict)
+            and set(v) <= {"name", "set"}
+            and isinstance(v.get("name"), str)
+            and v["name"]
+            and "/" not in v["name"]
+            and isinstance(v.get("set", []), list)
+            and all(isinstance(o, str) and "=" in o for o in v.get("set", []))
+            for v in variants
+        )
+        if not ok:
+            raise SweepError(
+                f"{source}: `variant` = {variants!r}; expected [[variant]] tables with a `name` "
+                "(no `/`) and a `set` list of KEY=VALUE strings"
+            )
+        names = [v["name"] for v in variants]
+        if len(set(names)) != len(names):
+            raise SweepError(f"{source}: `variant` names {names} repeat a name")
         points = [list(zip(grid, combo)) for combo in itertools.product(*grid.values())] or [[]]
+        labelled = [(v["name"], list(v.get("set", []))) for v in variants] or [("", [])]
         trials = []
-        for point, task, method in itertools.product(points, tasks, methods):
+        for (label, variant_set), point, task, method in itertools.product(labelled, points, tasks, methods):
             cfg = configs / task / f"{method}.toml"
             try:
                 text = cfg.read_text()
@@ -172,9 +196,9 @@ class Sweep:
                     f"{source}: no config for task `{task}`, method `{method}` ({cfg} does not exist)"
                 ) from None
             grid_set = [f"{k}={_toml_value(v)}" for k, v in point]
-            overrides = fixed + grid_set
+            overrides = fixed + variant_set + grid_set
             threads = _threads(text, overrides, cfg)
-            prefix = ",".join(grid_set)
+            prefix = ",".join(([label] if label else []) + grid_set)
             for seed in seeds:
                 rel = f"{task}/{method}/seed{seed}"
                 trials.append(Trial(task, method, seed, overrides, text, threads, f"{prefix}/{rel}" if prefix else rel))

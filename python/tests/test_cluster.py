@@ -170,6 +170,25 @@ def test_bad_sweep_files_name_the_field(tmp_path, root):
         "ppo.lr=0.0003/standup/dgn/seed1",
     ]
     assert s.trials[0].overrides == ["ppo.lr=0.0001"] and s.trials[0].threads == 2
+    # Named variants, each with its own --set values and subtree, before the grid's.
+    v = cluster.Sweep.from_dict(
+        {
+            "configs": str(root / "configs"),
+            "tasks": ["locomotion"],
+            "methods": ["monolithic-fixed"],
+            "set": ["total_steps=1000"],
+            "variant": [
+                {"name": "k1", "set": ["env.overrides=['episode.num_limbs=1']", "env.threads=1"]},
+                {"name": "k2", "set": ["env.overrides=['episode.num_limbs=2']"]},
+            ],
+        }
+    )
+    assert [(t.relpath, t.threads) for t in v.trials] == [
+        ("k1/locomotion/monolithic-fixed/seed0", 1),
+        ("k2/locomotion/monolithic-fixed/seed0", 2),
+    ]
+    assert v.trials[1].overrides == ["total_steps=1000", "env.overrides=['episode.num_limbs=2']"]
+    assert "`variant`" in err({"tasks": ["standup"], "methods": ["dgn"], "variant": [{"name": "a/b"}]})
     with pytest.raises(FileNotFoundError, match="LIMBS_BIN"):
         saved = os.environ.pop("LIMBS_BIN", None)
         path = os.environ.get("PATH", "")

@@ -26,6 +26,8 @@ pub struct Actor<'a> {
 pub struct Acting {
     controller: Box<dyn Controller>,
     env: EnvConfig,
+    /// The scenario acted in: `--scenario`, else the model's training scenario (or standup).
+    scenario: String,
     label: String,
     /// What `--out` says of who acted: the model's path, method, training overrides and
     /// action mode, or the hand-written policy's name.
@@ -47,6 +49,10 @@ impl Actor<'_> {
             return Ok(Acting {
                 controller,
                 env: args.load()?,
+                scenario: args
+                    .scenario
+                    .clone()
+                    .unwrap_or_else(|| ScenarioArgs::DEFAULT.into()),
                 label: self.policy.as_str().into(),
                 provenance,
             });
@@ -67,9 +73,13 @@ impl Actor<'_> {
                 }
             );
         }
+        let scenario = args
+            .scenario
+            .clone()
+            .unwrap_or_else(|| cfg.env.scenario.clone());
         let env = loaded
-            .test_scenario(&args.scenario, &args.overrides)
-            .with_context(|| format!("{} as {model} is tested on it", args.scenario))?;
+            .test_scenario(&scenario, &args.overrides)
+            .with_context(|| format!("{scenario} as {model} is tested on it"))?;
         let mode = if self.deterministic {
             ActionMode::Deterministic
         } else {
@@ -83,6 +93,7 @@ impl Actor<'_> {
         Ok(Acting {
             controller: Box::new(loaded.into_agent(mode)),
             env,
+            scenario,
             label: format!("{method} ({model})"),
             provenance,
         })
@@ -109,7 +120,6 @@ pub fn scenarios(show: Option<&str>) -> Result<()> {
 /// Records one episode (arena seed `seed`) of whoever acts.
 pub fn record(
     a: &mut Acting,
-    args: &ScenarioArgs,
     seed: u64,
     steps: usize,
     out: &str,
@@ -120,14 +130,14 @@ pub fn record(
         a.env.clone(),
         seed,
         steps,
-        &args.scenario,
+        &a.scenario,
         &a.label,
     )?;
     crate::viewing::save_recording(&rec, out, html)?;
     println!(
         "recorded {} steps of {} ({}) to {out}: score {:.2}, normalised {:.3}, max assembly {}",
         rec.frames.len() - 1,
-        args.scenario,
+        a.scenario,
         a.label,
         rec.summary.stats.score,
         rec.summary.normalized_score,
@@ -158,7 +168,7 @@ pub fn eval(
     println!(
         "{} on {} ({episodes} episodes x {steps} steps): score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}, unstable episodes {}",
         a.label,
-        args.scenario,
+        a.scenario,
         s.score_mean,
         s.score_std,
         s.normalized_mean,
@@ -168,7 +178,7 @@ pub fn eval(
     );
     if let Some(path) = out {
         let mut json = serde_json::json!({
-            "scenario": args.scenario, "overrides": args.overrides,
+            "scenario": a.scenario, "overrides": args.overrides,
             "episodes": episodes, "steps": steps, "seed": seed,
             "score_mean": s.score_mean, "score_std": s.score_std,
             "normalized_mean": s.normalized_mean, "normalized_std": s.normalized_std,

@@ -45,17 +45,21 @@ impl PolicyName {
 /// Scenario selection shared by the subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct ScenarioArgs {
-    /// Shipped scenario name (see `limbs scenarios`) or path to a TOML file.
-    #[arg(long, default_value = "standup")]
-    scenario: String,
+    /// Shipped scenario name (see `limbs scenarios`) or path to a TOML file. Default: with
+    /// `--model`, the scenario the model was trained on; else `standup`.
+    #[arg(long)]
+    scenario: Option<String>,
     /// Config overrides, `KEY=VALUE` with dotted keys, e.g. `--set episode.morphology=chain`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }
 
 impl ScenarioArgs {
+    /// The scenario a hand-written policy acts in when `--scenario` is not given.
+    const DEFAULT: &'static str = "standup";
+
     fn load(&self) -> Result<limbs_sim::EnvConfig> {
-        let cfg = limbs_sim::scenario::load(&self.scenario)?;
+        let cfg = limbs_sim::scenario::load(self.scenario.as_deref().unwrap_or(Self::DEFAULT))?;
         Ok(cfg.with_overrides(&self.overrides)?)
     }
 }
@@ -192,7 +196,7 @@ fn run(cli: Cli) -> Result<()> {
                 deterministic: false,
             };
             let mut acting = actor.prepare(&scenario)?;
-            episodes::record(&mut acting, &scenario, seed, steps, &out, html.as_deref())
+            episodes::record(&mut acting, seed, steps, &out, html.as_deref())
         }
         Command::Train(args) => training::train(&args),
         Command::Eval {
@@ -228,7 +232,7 @@ fn run(cli: Cli) -> Result<()> {
                 out.as_deref(),
             )?;
             match record {
-                Some(path) => episodes::record(&mut acting, &scenario, seed, steps, &path, None),
+                Some(path) => episodes::record(&mut acting, seed, steps, &path, None),
                 None => Ok(()),
             }
         }

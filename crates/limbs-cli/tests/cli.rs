@@ -169,6 +169,14 @@ fn eval_tests_a_fixed_body_model_on_the_body_it_was_trained_on() {
     // A --set of the same key comes after the training overrides and wins.
     let (text, _) = eval(&["--set", "episode.morphology=dynamic"]);
     assert!(summary_number(&text, "mean assembly size ") < 6.0, "{text}");
+    // Without --scenario a model is tested where it was trained (here locomotion, whose
+    // score is a distance), not on the hand-written policies' default, standup.
+    let out = limbs(&["eval", "--model", model, "--episodes", "1", "--steps", "50"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains(") on locomotion ("),
+        "{text}"
+    );
 }
 
 #[test]
