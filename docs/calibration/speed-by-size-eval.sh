@@ -8,7 +8,7 @@
 set -euo pipefail
 LIMBS=$1 OUT=$2
 echo "variant,value,limbs,distance_mean,distance_std,speed_limb_lengths_per_s,mean_assembly_size"
-for dir in "$OUT"/*/locomotion/monolithic-fixed/seed0; do
+for dir in "$OUT"/*/locomotion/monolithic-fixed/seed*; do
   variant=$(basename "$(dirname "$(dirname "$(dirname "$dir")")")")
   line=$("$LIMBS" eval --model "$dir" --scenario locomotion --deterministic --episodes 20 --steps 1200 --seed 1000 2>/dev/null | tail -1)
   mean=$(sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\1/' <<<"$line")
