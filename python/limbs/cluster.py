@@ -362,8 +362,10 @@ def run_trial(config: Dict[str, Any]) -> None:
         else:
             unpack(snapshot, run)
             cmd = [binary, "train", "--resume", str(run), "--quiet"]
-        # Rows already in a resumed folder were reported by the attempt that wrote them.
-        offset = (run / METRICS).stat().st_size if (run / METRICS).exists() else 0
+        # Rows are reported once each, in global-step order: a resumed run rewrites its log
+        # (dropping the rows past its checkpoint, then redoing them exactly), so a log that
+        # shrank is read again from its start and the steps already reported are skipped.
+        offset, last_step = 0, -1
         log = open(work / "train.out", "wb")
         timing = {"transfer_s": 0.0, "transfer_bytes": 0.0}
         t0 = time.perf_counter()
@@ -371,9 +373,17 @@ def run_trial(config: Dict[str, Any]) -> None:
         seen, sent = None, 0
         while True:
             done = proc.poll() is not None
+            try:
+                if (run / METRICS).stat().st_size < offset:
+                    offset = 0
+            except FileNotFoundError:
+                pass
             rows, offset = _complete_lines(run / METRICS, offset)
             for line in rows:
                 row = json.loads(line)
+                if row["global_step"] <= last_step:
+                    continue
+                last_step = row["global_step"]
                 row.pop("limbs_by_assembly_size", None)
                 tune.report({k: v for k, v in row.items() if v is not None} | {"attempt": attempt})
             try:
