@@ -14,7 +14,6 @@ seconds its checkpoints and run folder took to travel.
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import subprocess
 import tempfile
@@ -35,15 +34,6 @@ def back_to_back(sweep: cluster.Sweep, limbs: str, runs: pathlib.Path) -> float:
         cmd += ["--runs-dir", str(folder.parent), "--name", folder.name, "--quiet"]
         subprocess.run(cmd, check=True, capture_output=True)
     return time.perf_counter() - t0
-
-
-def rows(folder: pathlib.Path):
-    out = []
-    for line in (folder / "metrics.jsonl").read_text().splitlines():
-        row = json.loads(line)
-        row.pop("sps")
-        out.append(row)
-    return out
 
 
 def main():
@@ -68,7 +58,7 @@ def main():
             t1 = time.perf_counter()
             ray.shutdown()
             shutdown_s = time.perf_counter() - t1
-            same = all(rows(tmp / "ray" / t.relpath) == rows(tmp / "b2b" / t.relpath) for t in sweep.trials)
+            same = all(cluster.run_metrics(tmp / "ray" / t.relpath) == cluster.run_metrics(tmp / "b2b" / t.relpath) for t in sweep.trials)
             print(
                 f"round {r}: back to back {b2b:.1f} s; Ray sweep {res.wall_s:.1f} s "
                 f"(+ {init_s:.1f} s to start the local instance, {shutdown_s:.1f} s to stop it); "

@@ -253,6 +253,17 @@ def pack(folder: pathlib.Path, checkpoint_first: bool = True) -> bytes:
     return buf.getvalue()
 
 
+def run_metrics(folder: pathlib.Path) -> List[Dict[str, Any]]:
+    """A run folder's ``metrics.jsonl`` rows without ``sps``, its one wall-clock column: what
+    two runs of the same config and seed share bit for bit, wherever and however they ran."""
+    rows = []
+    for line in (pathlib.Path(folder) / METRICS).read_text().splitlines():
+        row = json.loads(line)
+        row.pop("sps")
+        rows.append(row)
+    return rows
+
+
 def unpack(data: bytes, folder: pathlib.Path) -> None:
     """Writes a :func:`pack` snapshot into ``folder`` (created; plain files only)."""
     folder.mkdir(parents=True, exist_ok=True)
@@ -538,9 +549,10 @@ def _suite_options(episodes: int, steps: int, seed: int, sampled: bool, limb_swe
     return opts + (["--sampled"] if sampled else [])
 
 
-def _evaluate_pair(key: str, model: Dict[str, bytes], options: List[str], limbs_bin: Optional[str]) -> str:
+def _evaluate_pair(key: str, model: Dict[str, bytes], options: List[str], limbs_bin: Optional[str]):
     """A Ray task: rebuilds the pair's model folder in a temporary tree on this node and
-    evaluates that one pair (``limbs suite --only KEY --cells-out``); returns its cell."""
+    evaluates that one pair (``limbs suite --only KEY --cells-out``); returns its cell's file
+    name (as ``limbs suite`` names it) and text."""
     binary = limbs_binary(limbs_bin)
     task, method, seed = key.split("/")[:3]
     with tempfile.TemporaryDirectory(prefix="limbs-shard-") as tmp:
@@ -555,7 +567,7 @@ def _evaluate_pair(key: str, model: Dict[str, bytes], options: List[str], limbs_
         if done.returncode != 0:
             raise RuntimeError(f"`limbs suite --only {key}` failed:\n{done.stderr[-2000:]}")
         (cell,) = (work / "cells").iterdir()
-        return cell.read_text()
+        return cell.name, cell.read_text()
 
 
 @dataclasses.dataclass
@@ -602,9 +614,9 @@ def run_suite(
     task = ray.remote(num_cpus=1, max_retries=3)(_evaluate_pair)
     futures = {p["key"]: task.remote(p["key"], refs[p["model"]], options, limbs_bin) for p in plan["pairs"]}
     with tempfile.TemporaryDirectory(prefix="limbs-cells-") as cells:
-        for key, ref in futures.items():
-            name = key.replace("/", "+") + ".json"
-            pathlib.Path(cells, name).write_text(ray.get(ref))
+        for ref in futures.values():
+            name, text = ray.get(ref)
+            pathlib.Path(cells, name).write_text(text)
         merged = subprocess.run(base + ["--from-cells", cells], capture_output=True, text=True)
     if merged.returncode != 0:
         raise RuntimeError(f"`limbs suite --from-cells` failed:\n{merged.stderr}")

@@ -6,7 +6,6 @@ ends. Skipped where Ray is not installed (it is an optional extra; ``.ci/run`` i
 
 from __future__ import annotations
 
-import json
 import os
 import pathlib
 import shutil
@@ -62,22 +61,12 @@ def sweep_of(root: pathlib.Path, methods, seeds, overrides=TINY, max_failures=2)
     )
 
 
-def rows(folder: pathlib.Path):
-    """metrics.jsonl without the one wall-clock column (steps per second)."""
-    out = []
-    for line in (folder / "metrics.jsonl").read_text().splitlines():
-        row = json.loads(line)
-        row.pop("sps")
-        out.append(row)
-    return out
-
-
 def weights(folder: pathlib.Path):
     return read_safetensors(str(folder / "final.safetensors"))[0]
 
 
 def assert_same_run(a: pathlib.Path, b: pathlib.Path):
-    assert rows(a) == rows(b), f"{a} and {b}: metrics differ"
+    assert cluster.run_metrics(a) == cluster.run_metrics(b), f"{a} and {b}: metrics differ"
     wa, wb = weights(a), weights(b)
     assert sorted(wa) == sorted(wb)
     for name in wa:
@@ -108,7 +97,7 @@ def test_sweep_on_two_nodes_equals_the_runs_made_one_after_another(two_nodes, on
     for method in ("dgn", "monolithic-dynamic"):
         for seed in (0, 1):
             folder = out / "standup" / method / f"seed{seed}"
-            assert len(rows(folder)) == 2
+            assert len(cluster.run_metrics(folder)) == 2
             assert (folder / "curves.png").exists() and (folder / "config.toml").exists()
             assert_same_run(folder, one_after_another / method / f"seed{seed}")
     assert not (out / ".partial").exists(), "finished trials leave no partial checkpoint"
@@ -125,7 +114,7 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_run(two_nodes, o
     folder = out / "standup" / "dgn" / "seed1"
     log = (folder / "train.out").read_text()
     assert "resuming" in log, log
-    assert len(rows(folder)) == 8
+    assert len(cluster.run_metrics(folder)) == 8
     assert_same_run(folder, one_after_another / "longer" / "seed1")
 
 
