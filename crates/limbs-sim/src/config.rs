@@ -31,6 +31,23 @@ pub struct WorldConfig {
     /// Linear velocity (m/s) above which a body counts as exploded and the episode ends
     /// with `unstable = true`. Default 100.
     pub max_linear_speed: f32,
+    /// When the contacts of an unlinked pair (the child and its former parent, the child and
+    /// its former siblings), off while they were docked, come back on. Default `"at_once"`
+    /// (every model shipped so far was trained so).
+    pub unlink_contacts: UnlinkContacts,
+}
+
+/// When the contacts between limbs that were docked come back on after an unlink.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UnlinkContacts {
+    /// In the step of the unlink, overlapping or not: capsules that overlap there (up to
+    /// 0.2 m at the joint, `docs/calibration.md` section 12) are pushed apart by the solver.
+    #[default]
+    AtOnce,
+    /// Once the two capsules no longer overlap (checked after every step), so that no
+    /// contact is born inside a pair.
+    OnceApart,
 }
 
 impl Default for WorldConfig {
@@ -41,6 +58,7 @@ impl Default for WorldConfig {
             dt: 0.02,
             substeps: 8,
             max_linear_speed: 100.0,
+            unlink_contacts: UnlinkContacts::AtOnce,
         }
     }
 }
@@ -89,6 +107,11 @@ pub struct LimbConfig {
     pub max_angular_speed: f32,
     /// Magnet range in limb lengths, measured from the parent end to a free child end. Default 1.33.
     pub magnet_range: f32,
+    /// Most children a limb's parent end holds: its `link` action (and its link-target
+    /// sensor) ignores free child ends once it has this many. 0 means any number (the
+    /// paper's rule: several limbs may dock onto one parent end). Default 0. With 1 every
+    /// assembly is a chain (issue 13's calibration, `docs/calibration.md`).
+    pub max_children: u32,
     /// Largest force (N) of the magnet pulling a linked child end to the parent end, until
     /// the ends meet and lock into a ball joint. Default 30. Bounded so that the magnet
     /// cannot throw limbs: with a stiff joint created across the gap (or an anchor slid in
@@ -120,6 +143,7 @@ impl Default for LimbConfig {
             motor_speed: 5.0,
             max_angular_speed: 30.0,
             magnet_range: 1.33,
+            max_children: 0,
             magnet_force: 30.0,
             magnet_stiffness: 1000.0,
             magnet_damping: 20.0,

@@ -167,6 +167,51 @@ fn link_docks_only_within_magnet_range() {
     );
 }
 
+/// Limb 0 along +X; limb 1's child end 0.4 m ahead of limb 0's parent end, limb 2's (lying
+/// along +Y) 0.5 m beside it: both within the magnet's range.
+fn two_candidates(max_children: u32) -> Env {
+    let mut c = flat(3);
+    c.limb.max_children = max_children;
+    let mut env = Env::new(c, 0).unwrap();
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    env.place_limb(0, [0.0, 0.0, 0.1], along_x(), [0.0; 3])
+        .unwrap();
+    env.place_limb(1, [1.4, 0.0, 0.1], along_x(), [0.0; 3])
+        .unwrap();
+    env.place_limb(2, [0.5, 1.0, 0.1], [-h, 0.0, 0.0, h], [0.0; 3])
+        .unwrap();
+    env
+}
+
+#[test]
+fn max_children_caps_what_one_parent_end_holds() {
+    // Any number (0, the paper's rule): a second link docks the second candidate.
+    let mut env = two_candidates(0);
+    env.step(&link_request(3, 0)).unwrap();
+    assert_eq!(env.graph().parent(1), Some(0));
+    assert_eq!(env.observations()[obs::LINK_TARGET_FOUND], 1.0);
+    env.step(&link_request(3, 0)).unwrap();
+    assert_eq!(env.graph().parent(2), Some(0));
+
+    // At most one: the sensor goes blank once the parent end is taken and the link is ignored.
+    let mut env = two_candidates(1);
+    env.step(&link_request(3, 0)).unwrap();
+    assert_eq!(env.graph().parent(1), Some(0));
+    assert_eq!(env.observations()[obs::LINK_TARGET_FOUND], 0.0);
+    env.step(&link_request(3, 0)).unwrap();
+    assert_eq!(
+        env.graph().parent(2),
+        None,
+        "limb 0 already holds one child"
+    );
+    // Released, it may link again.
+    let mut a = idle(3);
+    a[1].unlink = true;
+    env.step(&a).unwrap();
+    assert_eq!(env.graph().parent(1), None);
+    assert_eq!(env.observations()[obs::LINK_TARGET_FOUND], 1.0);
+}
+
 #[test]
 fn docking_pulls_the_child_end_in_without_throwing_it() {
     let mut env = pair_with_gap(1.0);

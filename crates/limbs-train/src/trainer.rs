@@ -3,7 +3,9 @@
 //!
 //! Run folder `runs/<name>/`: `config.toml` (resolved), `command.txt` (command line and git
 //! revision), `metrics.{csv,jsonl}`, `eval.{csv,jsonl}`, `checkpoint.safetensors` (latest),
-//! `final.safetensors`, `.lock` (the OS lock a live run holds). Curves are drawn by
+//! `final.safetensors`, `best.safetensors` (the weights of the periodic evaluation with the
+//! highest mean score so far, the first of equals; the paper reports "the best performing
+//! model"), `.lock` (the OS lock a live run holds). Curves are drawn by
 //! `limbs-report` (the `limbs train` command does so when the run ends).
 //!
 //! A fresh run ([`train`]) refuses a folder that holds a run unless told to overwrite it; a
@@ -151,6 +153,45 @@ fn last_logged_eval(dir: &Path) -> Result<Option<EvalRow>, TrainError> {
     Ok(crate::metrics::read_jsonl::<EvalRow>(&path)?.pop())
 }
 
+impl CheckpointMeta {
+    /// What a checkpoint written after `update` updates (`global_step` env steps,
+    /// `elapsed_s` seconds of training in all) records of the run.
+    fn of_run(
+        cfg: &TrainConfig,
+        env_cfg: &limbs_sim::EnvConfig,
+        update: usize,
+        global_step: usize,
+        elapsed_s: f64,
+        collector: &Collector,
+    ) -> Self {
+        CheckpointMeta {
+            format: "limbs-checkpoint".into(),
+            config: cfg.clone(),
+            update,
+            global_step,
+            elapsed_s,
+            obs_count: collector.agent.obs_rms().count,
+            reward_scaler: collector.rewards.clone(),
+            scenario: Some(env_cfg.clone()),
+            checksum: None,
+            resume: None,
+        }
+    }
+}
+
+/// The highest mean score in the folder's evaluation log (`-inf` without one): what a
+/// resumed run's next evaluation must beat to replace `best.safetensors`.
+fn best_logged_score(dir: &Path) -> Result<f64, TrainError> {
+    let path = dir.join("eval.jsonl");
+    if !path.exists() {
+        return Ok(f64::NEG_INFINITY);
+    }
+    Ok(crate::metrics::read_jsonl::<EvalRow>(&path)?
+        .iter()
+        .map(|r| r.score_mean)
+        .fold(f64::NEG_INFINITY, f64::max))
+}
+
 /// A finished run resumed: writes `final.safetensors` again from the last checkpoint when
 /// it is missing or unreadable, and reports the logged evaluation.
 fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, TrainError> {
@@ -283,6 +324,10 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         None => {}
     }
     let mut log = Log::open(&dir, "metrics")?;
+    // Read after the resume truncated the log to the checkpoint: an evaluation redone by the
+    // resumed run scores what it scored before (the run is deterministic), so it writes the
+    // same `best.safetensors` again.
+    let mut best_score = best_logged_score(&dir)?;
     let mut eval_log = Log::open(&dir, "eval")?;
 
     let bar = if opts.progress {
@@ -450,22 +495,39 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
                 let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
                 eval_log.write(&row)?;
+                if row.score_mean > best_score {
+                    best_score = row.score_mean;
+                    let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
+                    let meta = CheckpointMeta::of_run(
+                        &cfg,
+                        &env_cfg,
+                        update,
+                        global_step,
+                        elapsed_s,
+                        &collector,
+                    );
+                    checkpoint::save(
+                        &dir.join("best.safetensors"),
+                        &policy,
+                        None,
+                        collector.agent.obs_rms(),
+                        &meta,
+                        None,
+                    )?;
+                }
                 last_eval = Some(row);
             }
             if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0)
             {
-                let meta = CheckpointMeta {
-                    format: "limbs-checkpoint".into(),
-                    config: cfg.clone(),
+                let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
+                let meta = CheckpointMeta::of_run(
+                    &cfg,
+                    &env_cfg,
                     update,
                     global_step,
-                    elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-                    obs_count: collector.agent.obs_rms().count,
-                    reward_scaler: collector.rewards.clone(),
-                    scenario: Some(env_cfg.clone()),
-                    checksum: None,
-                    resume: None,
-                };
+                    elapsed_s,
+                    &collector,
+                );
                 let resume = checkpoint::ResumeState {
                     collector: collector.state(),
                     shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),

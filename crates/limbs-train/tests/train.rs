@@ -172,6 +172,31 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
         "final weights differ on two threads"
     );
     assert_eq!(wa.obs_rms.mean, wb.obs_rms.mean);
+    // best.safetensors holds the evaluation with the highest mean score (the first of
+    // equals), the same after a resume and on two threads.
+    let evals = rows("whole", "eval");
+    let top = evals
+        .iter()
+        .map(|r| r["score_mean"].as_f64().unwrap())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let best_step = evals
+        .iter()
+        .find(|r| r["score_mean"].as_f64().unwrap() == top)
+        .map(|r| r["global_step"].as_u64().unwrap() as usize)
+        .unwrap();
+    let best = |run: &str| load_model(&tmp.join(run).join("best.safetensors")).unwrap();
+    let (ba, bb, b2) = (best("whole"), best("split"), best("two-threads"));
+    assert_eq!(ba.meta.global_step, best_step);
+    for other in [&bb, &b2] {
+        assert_eq!(other.meta.global_step, best_step);
+        assert!(
+            weights(&ba)
+                .iter()
+                .zip(&weights(other))
+                .all(|(x, y)| x.data == y.data),
+            "best weights differ"
+        );
+    }
     let cmd = std::fs::read_to_string(tmp.join("split/command.txt")).unwrap();
     assert!(cmd.contains("resumed at update 3"), "{cmd}");
     std::fs::remove_dir_all(&tmp).ok();

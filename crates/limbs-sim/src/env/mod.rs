@@ -37,7 +37,7 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
 
-use crate::config::{Actuation, EnvConfig, Morphology, Task};
+use crate::config::{Actuation, EnvConfig, Morphology, Task, UnlinkContacts};
 use crate::contacts::ContactExclusions;
 use crate::error::{SimError, SimResult};
 use crate::graph::AssemblyGraph;
@@ -115,6 +115,9 @@ pub struct Env {
     graph: AssemblyGraph,
     /// Pairs that may not touch: docked parent and child, siblings on one parent end.
     exclusions: ContactExclusions,
+    /// Pairs unlinked but still excluded until their capsules part
+    /// (`world.unlink_contacts = "once_apart"`).
+    separating: Vec<(usize, usize)>,
     gusts: Vec<Gust>,
     applied_gusts: Vec<Option<Gust>>,
     states: Vec<LimbState>,
@@ -144,6 +147,7 @@ impl Env {
             docks: vec![None; n],
             graph: AssemblyGraph::new(n),
             exclusions: ContactExclusions::new(n),
+            separating: Vec::new(),
             gusts: vec![Gust::default(); n],
             applied_gusts: vec![None; n],
             states: vec![LimbState::default(); n],
@@ -174,6 +178,7 @@ impl Env {
         self.graph = AssemblyGraph::new(n);
         self.docks.iter_mut().for_each(|d| *d = None);
         self.exclusions.clear();
+        self.separating.clear();
         self.gusts.iter_mut().for_each(|g| *g = Gust::default());
         self.applied_gusts.iter_mut().for_each(|g| *g = None);
         self.bodies.clear();
@@ -277,6 +282,7 @@ impl Env {
         self.physics_time += t0.elapsed();
         self.cap_angular_speed();
         self.read_states();
+        self.release_separated_pairs();
         self.stats.length += 1;
         let unstable = !self.states_are_sane();
         if unstable {
@@ -390,20 +396,24 @@ mod tests {
 
     /// Runs random actions in a crowded arena of `n` limbs and checks, every step, that no
     /// docked parent–child pair and no pair of siblings has an active contact, while other
-    /// limb pairs still do touch. Returns (sibling pairs seen, other limb contacts seen).
-    fn excluded_pairs_never_touch(n: usize) -> (usize, usize) {
+    /// limb pairs still do touch. With `world.unlink_contacts = "once_apart"`, an unlinked
+    /// pair stays excluded only while its capsules overlap. Returns (sibling pairs seen, other
+    /// limb contacts seen, unlinked pairs held apart while overlapping).
+    fn excluded_pairs_never_touch(n: usize, unlink_contacts: &str) -> (usize, usize, usize) {
         let cfg = scenario::load("standup")
             .unwrap()
             .with_overrides(&[
                 format!("episode.num_limbs={n}"),
                 "episode.spawn_spacing=0.8".into(),
+                format!("world.unlink_contacts=\"{unlink_contacts}\""),
             ])
             .unwrap();
         let mut env = Env::new(cfg, 3).unwrap();
         let mut policy = RandomController::new(4);
         policy.p_link = 0.3;
         let mut actions = vec![LimbAction::default(); n];
-        let (mut siblings_seen, mut others_touching) = (0, 0);
+        let (mut siblings_seen, mut others_touching, mut held) = (0, 0, 0);
+        let half = env.cfg.limb.half_segment();
         for _ in 0..400 {
             policy.act(&env, &mut actions);
             env.step(&actions).unwrap();
@@ -422,23 +432,49 @@ mod tests {
                     if docked || siblings {
                         assert!(!touching(a, b), "limbs {a} and {b} touch");
                         assert!(env.exclusions.is_excluded(a, b));
+                    } else if env.exclusions.is_excluded(a, b) {
+                        // Only an unlinked pair whose capsules still overlap.
+                        let (p1, q1) = env.states[a].segment(half);
+                        let (p2, q2) = env.states[b].segment(half);
+                        let d = segment_segment_distance(p1, q1, p2, q2);
+                        assert!(unlink_contacts == "once_apart", "{a}-{b} excluded");
+                        assert!(
+                            d < 2.0 * env.cfg.limb.radius,
+                            "{a}-{b} apart ({d} m) but excluded"
+                        );
+                        assert!(
+                            env.separating.contains(&(a, b)) || env.separating.contains(&(b, a))
+                        );
+                        held += 1;
                     } else {
                         others_touching += touching(a, b) as usize;
-                        assert!(!env.exclusions.is_excluded(a, b), "{a}-{b} excluded");
                     }
                 }
             }
         }
-        (siblings_seen, others_touching)
+        (siblings_seen, others_touching, held)
     }
 
     #[test]
     fn docked_and_sibling_limbs_never_touch_others_do() {
         // 12 limbs: every pair has collision groups; 34: pairs beyond limb 30 use joints.
         for n in [12, 34] {
-            let (siblings, others) = excluded_pairs_never_touch(n);
+            let (siblings, others, held) = excluded_pairs_never_touch(n, "at_once");
             assert!(siblings > 0, "{n} limbs: no siblings formed");
             assert!(others > 0, "{n} limbs: no other limb contacts");
+            assert_eq!(held, 0);
+        }
+    }
+
+    #[test]
+    fn unlinked_pairs_touch_again_only_once_apart_when_asked() {
+        for n in [12, 34] {
+            let (siblings, others, held) = excluded_pairs_never_touch(n, "once_apart");
+            assert!(siblings > 0 && others > 0, "{n} limbs");
+            assert!(
+                held > 0,
+                "{n} limbs: no unlinked pair was held while overlapping"
+            );
         }
     }
 }
