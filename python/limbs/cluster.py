@@ -237,18 +237,24 @@ def pack(folder: pathlib.Path, checkpoint_first: bool = True) -> bytes:
     """A run folder as an uncompressed tar (no lock file). The checkpoint is read first and the
     logs after it, each cut after its last complete line, so the snapshot of a folder being
     written is consistent: the trainer writes an update's rows before its checkpoint, and
-    ``limbs train --resume`` drops the rows past the checkpoint."""
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.name != ".lock")
+    ``limbs train --resume`` drops the rows past the checkpoint. Files being written (the
+    trainer writes ``X.tmp`` and renames it to ``X``) are left out, and so is one renamed or
+    removed between the listing and its reading."""
+    files = sorted(p for p in folder.iterdir()
+                   if p.is_file() and p.name != ".lock" and not p.name.endswith(".tmp"))
     if checkpoint_first:
         files.sort(key=lambda p: p.name != CHECKPOINT)
     buf = io.BytesIO()
     with tarfile.open(fileobj=buf, mode="w") as tar:
         for p in files:
-            data = p.read_bytes()
+            try:
+                data, mtime = p.read_bytes(), int(p.stat().st_mtime)
+            except FileNotFoundError:
+                continue
             if p.suffix in (".jsonl", ".csv", ".log"):
                 data = data[: data.rfind(b"\n") + 1]
             info = tarfile.TarInfo(p.name)
-            info.size, info.mtime, info.mode = len(data), int(p.stat().st_mtime), 0o644
+            info.size, info.mtime, info.mode = len(data), mtime, 0o644
             tar.addfile(info, io.BytesIO(data))
     return buf.getvalue()
 
