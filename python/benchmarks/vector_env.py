@@ -29,12 +29,14 @@ def main():
     p.add_argument("--steps", type=int, default=20000, help="env steps per repetition (summed over the batch)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--scenario", default="standup")
+    p.add_argument("--linger", type=float, default=0.002,
+                   help="seconds the stepping threads stay awake after a step (LimbsVectorEnv's linger)")
     args = p.parse_args()
     batch_steps = max(args.steps // args.envs, 50)
     best = 0.0
     for r in range(args.repeats):
         env = limbs.LimbsVectorEnv(num_envs=args.envs, scenario=args.scenario, threads=args.threads,
-                                   autoreset_mode="same_step")
+                                   autoreset_mode="same_step", linger=args.linger)
         rng = np.random.default_rng(r)
         env.reset(seed=r)
         shape = (args.envs, env.num_limbs, 5)
@@ -47,7 +49,8 @@ def main():
         best = max(best, sps)
         print(f"repetition {r}: {sps:.0f} env steps/s")
         env.close()
-    print(f"best: {best:.0f} env steps/s ({args.envs} x {args.scenario}, {args.threads} threads)")
+    print(f"best: {best:.0f} env steps/s ({args.envs} x {args.scenario}, {args.threads} threads, "
+          f"linger {args.linger} s)")
 
 
 if __name__ == "__main__":

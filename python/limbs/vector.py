@@ -46,6 +46,11 @@ class LimbsVectorEnv(gym.vector.VectorEnv):
     ``(E, N, 5)``, rewards ``(E,)`` (each arena's mean limb reward), with the per-limb
     rewards ``(E, N)`` in ``infos["rewards"]`` and the guard-rail flag in
     ``infos["unstable"]``.
+
+    With ``threads > 1``, all but one of the stepping threads spin for up to ``linger``
+    seconds after each step, waiting for the next one, instead of going to sleep while
+    Python draws the next actions (waking them costs more than the gap on a virtual
+    machine; BENCHMARKS.md, "Python"). ``linger=0`` turns it off; results never depend on it.
     """
 
     def __init__(
@@ -56,14 +61,18 @@ class LimbsVectorEnv(gym.vector.VectorEnv):
         threads: int = 1,
         autoreset_mode="next_step",
         render_mode: Optional[str] = None,
+        linger: float = 0.002,
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs is {num_envs!r}; expected an integer >= 1")
         mode = _mode_name(autoreset_mode)
+        if not 0.0 <= float(linger) <= 1.0:
+            raise ValueError(f"linger is {linger!r}; expected seconds in [0, 1]")
         self._batch = _limbs.Batch(
-            scenario, int(num_envs), list(overrides), 0, int(threads), mode
+            scenario, int(num_envs), list(overrides), 0, int(threads), mode,
+            int(round(float(linger) * 1e6)),
         )
         self.metadata = {"autoreset_mode": _MODES[mode], "render_modes": []}
         self.render_mode = None
@@ -76,6 +85,9 @@ class LimbsVectorEnv(gym.vector.VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._shape = (self.num_envs, self.num_limbs, _limbs.ACTION_DIM)
         self._same_step = mode == "same_step"
+        # The infos' "every arena has it" mask, shared by every step: read-only.
+        self._every_arena = np.ones(self.num_envs, dtype=bool)
+        self._every_arena.flags.writeable = False
 
     def reset(
         self,
@@ -114,17 +126,21 @@ class LimbsVectorEnv(gym.vector.VectorEnv):
         return {"limbs": obs, "parents": parents}, {}
 
     def step(self, actions):
-        a = as_actions(actions, self._shape, "actions")
+        a = actions
+        if not (type(a) is np.ndarray and a.dtype == np.float32 and a.shape == self._shape
+                and a.flags.c_contiguous):
+            a = as_actions(a, self._shape, "actions")
+        # (An array already in shape skips the Python checks: the native step checks its
+        # values and names the arena, limb and column of a non-finite one.)
         obs, parents, rewards, reward, terminated, truncated, unstable = self._batch.step(a)
-        ones = np.ones(self.num_envs, dtype=bool)
         infos = {
             "rewards": rewards,
-            "_rewards": ones,
+            "_rewards": self._every_arena,
             "unstable": unstable,
-            "_unstable": ones,
+            "_unstable": self._every_arena,
         }
-        ended = terminated | truncated
-        if self._same_step and ended.any():
+        if self._same_step and (terminated.any() or truncated.any()):
+            ended = terminated | truncated
             fin_obs, fin_parents = self._batch.final_observation()
             final = np.empty(self.num_envs, dtype=object)
             for k in np.flatnonzero(ended):

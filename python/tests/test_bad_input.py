@@ -71,6 +71,8 @@ def test_vector_env_bad_input():
         v._batch.step(a)
     with pytest.raises(ValueError, match="threads"):
         limbs.LimbsVectorEnv(num_envs=2, threads=0)
+    with pytest.raises(ValueError, match="linger"):
+        limbs.LimbsVectorEnv(num_envs=2, threads=2, linger=-1.0)
     with pytest.raises(ValueError, match="autoreset_mode"):
         limbs.LimbsVectorEnv(num_envs=2, autoreset_mode="sometimes")
     v.close()

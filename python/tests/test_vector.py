@@ -96,10 +96,10 @@ def test_reset_mask_and_seed_lists():
         v.reset(options={"reset_mask": np.array([1, 0, 1])})
 
 
-@pytest.mark.parametrize("threads", [1, 2])
-def test_slot_k_equals_a_single_arena_seeded_as_the_trainer_seeds_it(threads):
+@pytest.mark.parametrize("threads,linger", [(1, 0.002), (2, 0.002), (2, 0.0)])
+def test_slot_k_equals_a_single_arena_seeded_as_the_trainer_seeds_it(threads, linger):
     seed, e, steps = 123, 4, 40
-    v = limbs.LimbsVectorEnv(num_envs=e, threads=threads)
+    v = limbs.LimbsVectorEnv(num_envs=e, threads=threads, linger=linger)
     obs, _ = v.reset(seed=seed)
     rng = np.random.default_rng(9)
     acts = [random_actions(rng, (e, 6, 5)) for _ in range(steps)]

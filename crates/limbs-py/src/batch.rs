@@ -52,9 +52,12 @@ impl Batch {
 impl Batch {
     /// `num_envs` arenas of `scenario` with `overrides`, seeded from `seed`, stepped on
     /// `threads` threads (results are identical for any count); `autoreset` is
-    /// `"next_step"` (Gymnasium's default) or `"same_step"` (the trainer's).
+    /// `"next_step"` (Gymnasium's default) or `"same_step"` (the trainer's); with several
+    /// threads, all but one stay awake for up to `linger_us` microseconds after a step,
+    /// waiting for the next (`VecEnv::with_linger`; 0: they sleep at once).
     #[new]
-    #[pyo3(signature = (scenario, num_envs, overrides = Vec::new(), seed = 0, threads = 1, autoreset = "next_step"))]
+    #[pyo3(signature = (scenario, num_envs, overrides = Vec::new(), seed = 0, threads = 1, autoreset = "next_step", linger_us = 0))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: &str,
         num_envs: usize,
@@ -62,6 +65,7 @@ impl Batch {
         seed: u64,
         threads: usize,
         autoreset: &str,
+        linger_us: u64,
     ) -> PyResult<Self> {
         let mode = convert::autoreset(autoreset)?;
         if !(1..=256).contains(&threads) {
@@ -69,11 +73,17 @@ impl Batch {
                 "threads is {threads}; expected 1..=256"
             )));
         }
+        if linger_us > 1_000_000 {
+            return Err(PyValueError::new_err(format!(
+                "linger_us is {linger_us}; expected 0..=1000000 (at most a second)"
+            )));
+        }
         let cfg = convert::resolve(scenario, &overrides)?;
         let num_limbs = cfg.episode.num_limbs;
         let envs = VecEnv::new(cfg, num_envs, seed, threads)
             .map_err(sim_err)?
-            .with_autoreset(mode);
+            .with_autoreset(mode)
+            .with_linger(std::time::Duration::from_micros(linger_us));
         Ok(Self {
             envs: Some(envs),
             num_limbs,

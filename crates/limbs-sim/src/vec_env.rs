@@ -13,7 +13,9 @@
 //! flags false).
 
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use crate::config::EnvConfig;
 use crate::env::{Env, EpisodeStats, LimbAction, StepOutcome};
@@ -62,6 +64,10 @@ pub struct VecEnv {
     rewards: Vec<f32>,
     finished: Vec<FinishedEpisode>,
     num_limbs: usize,
+    /// How long the pool's threads stay awake after a step ([`Self::with_linger`]).
+    linger: Duration,
+    /// Steps begun: a lingering thread stops spinning when it changes.
+    steps_begun: Arc<AtomicU64>,
 }
 
 impl VecEnv {
@@ -98,6 +104,8 @@ impl VecEnv {
             rewards: vec![0.0; num_envs * n],
             finished: Vec::new(),
             num_limbs: n,
+            linger: Duration::ZERO,
+            steps_begun: Arc::new(AtomicU64::new(0)),
         };
         v.gather();
         Ok(v)
@@ -106,6 +114,20 @@ impl VecEnv {
     /// The batch with auto-reset mode `mode` (the default is [`Autoreset::SameStep`]).
     pub fn with_autoreset(mut self, mode: Autoreset) -> Self {
         self.autoreset = mode;
+        self
+    }
+
+    /// The batch with its pool's threads kept awake for up to `linger` after every step
+    /// (default zero: they go to sleep as soon as the step is done). A caller that steps
+    /// from outside the pool with work of its own between steps (a Python loop drawing
+    /// actions) otherwise pays, every step, for waking threads that fell asleep in the gap,
+    /// which on a virtual machine whose idle CPUs halt costs more than the gap itself. One
+    /// thread fewer than the pool has spins (the caller's work needs a CPU), checking for
+    /// the next step; it stops as soon as that step begins or `linger` has passed, so a
+    /// caller busy with something else for longer loses at most `linger` of one CPU.
+    /// Results do not depend on it. No effect with one thread.
+    pub fn with_linger(mut self, linger: Duration) -> Self {
+        self.linger = linger;
         self
     }
 
@@ -141,6 +163,7 @@ impl VecEnv {
                 got: actions.len(),
             });
         }
+        let begun = self.steps_begun.fetch_add(1, Ordering::AcqRel) + 1;
         // Check every action before any arena moves: an error leaves the batch as it was.
         for (i, a) in actions.iter().enumerate() {
             if let Some((component, &value)) =
@@ -225,7 +248,25 @@ impl VecEnv {
             }
             self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
         }
+        self.linger_after(begun);
         Ok(())
+    }
+
+    /// Keeps all but one of the pool's threads spinning until step `begun + 1` begins or
+    /// `linger` passes ([`Self::with_linger`]).
+    fn linger_after(&self, begun: u64) {
+        let Some(pool) = self.pool.as_ref().filter(|_| !self.linger.is_zero()) else {
+            return;
+        };
+        for _ in 1..pool.current_num_threads() {
+            let (steps_begun, linger) = (self.steps_begun.clone(), self.linger);
+            pool.spawn(move || {
+                let start = Instant::now();
+                while steps_begun.load(Ordering::Acquire) == begun && start.elapsed() < linger {
+                    std::hint::spin_loop();
+                }
+            });
+        }
     }
 
     fn gather(&mut self) {

@@ -447,8 +447,10 @@ fn same_seed_and_actions_give_bit_identical_trajectories() {
 #[test]
 fn vec_env_is_identical_for_one_and_two_threads() {
     let cfg = scenario::load("standup").unwrap();
-    let roll = |threads: usize| {
-        let mut v = VecEnv::new(cfg.clone(), 4, 3, threads).unwrap();
+    let roll = |threads: usize, linger_us: u64| {
+        let mut v = VecEnv::new(cfg.clone(), 4, 3, threads)
+            .unwrap()
+            .with_linger(std::time::Duration::from_micros(linger_us));
         let mut ctl = RandomController::new(1);
         let mut actions = idle(4 * 6);
         let mut out = Vec::new();
@@ -461,7 +463,10 @@ fn vec_env_is_identical_for_one_and_two_threads() {
         }
         out
     };
-    assert_eq!(roll(1), roll(2));
+    let one = roll(1, 0);
+    assert_eq!(one, roll(2, 0));
+    // Threads kept awake between steps (the Python vector env's default) change nothing.
+    assert_eq!(one, roll(2, 2000));
 }
 
 #[test]
