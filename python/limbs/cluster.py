@@ -550,8 +550,10 @@ def run_sweep(
 # ---------------------------------------------------------------- the sharded suite
 
 
-def _suite_options(episodes: int, steps: int, seed: int, sampled: bool, limb_sweep: int) -> List[str]:
-    opts = ["--episodes", str(episodes), "--steps", str(steps), "--seed", str(seed), "--limb-sweep", str(limb_sweep)]
+def _suite_options(episodes: int, steps: int, seed: int, sampled: bool, limb_sweep: int,
+                   weights: str = "final") -> List[str]:
+    opts = ["--episodes", str(episodes), "--steps", str(steps), "--seed", str(seed), "--limb-sweep", str(limb_sweep),
+            "--weights", weights]
     return opts + (["--sampled"] if sampled else [])
 
 
@@ -595,17 +597,20 @@ def run_suite(
     sampled: bool = False,
     limb_sweep: int = 12,
     limbs_bin: Optional[str] = None,
+    weights: str = "final",
 ) -> SuiteShards:
     """``limbs suite`` with one Ray task (1 CPU) per (model, scenario) pair: the plan is made
-    here (``limbs suite --plan``), each model's ``config.toml`` and ``final.safetensors`` go
-    into Ray's object store once, the cells come back as JSON and the tables are written here
+    here (``limbs suite --plan``), each model's ``config.toml`` and weights
+    (``<weights>.safetensors``: ``final`` or ``best``) go into Ray's object store once, the cells come back as JSON and the tables are written here
     from them (``--from-cells``), byte-identical to ``limbs suite`` with the same options."""
     import ray
 
     start = time.perf_counter()
     limbs_bin = _driver_path(limbs_bin)
     binary = limbs_binary(limbs_bin)
-    options = _suite_options(episodes, steps, seed, sampled, limb_sweep)
+    if weights not in ("final", "best"):
+        raise ValueError(f"weights is {weights!r}; expected 'final' or 'best'")
+    options = _suite_options(episodes, steps, seed, sampled, limb_sweep, weights)
     base = [binary, "suite", "--models", models, "--out", out] + options
     planned = subprocess.run(base + ["--plan"], capture_output=True, text=True)
     if planned.returncode != 0:
@@ -616,7 +621,8 @@ def run_suite(
     for p in plan["pairs"]:
         if p["model"] not in refs:
             folder = pathlib.Path(p["model"])
-            refs[p["model"]] = ray.put({n: (folder / n).read_bytes() for n in ("config.toml", "final.safetensors")})
+            files = ("config.toml", f"{weights}.safetensors")
+            refs[p["model"]] = ray.put({n: (folder / n).read_bytes() for n in files})
     task = ray.remote(num_cpus=1, max_retries=3)(_evaluate_pair)
     futures = {p["key"]: task.remote(p["key"], refs[p["model"]], options, limbs_bin) for p in plan["pairs"]}
     with tempfile.TemporaryDirectory(prefix="limbs-cells-") as cells:
@@ -649,6 +655,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     su.add_argument("--seed", type=int, default=1000)
     su.add_argument("--sampled", action="store_true")
     su.add_argument("--limb-sweep", type=int, default=12)
+    su.add_argument("--weights", choices=("final", "best"), default="final",
+                    help="which weights of each run folder: final.safetensors or best.safetensors")
     args = parser.parse_args(argv)
     try:
         if args.command == "sweep":
@@ -660,7 +668,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 + (f"; retried: {retried}" if retried else "")
             )
         else:
-            r = run_suite(args.models, args.out, args.address, args.episodes, args.steps, args.seed, args.sampled, args.limb_sweep, args.limbs_bin)
+            r = run_suite(args.models, args.out, args.address, args.episodes, args.steps, args.seed, args.sampled, args.limb_sweep, args.limbs_bin, args.weights)
             print(f"{r.pairs} evaluations on Ray -> {args.out}/ in {r.wall_s:.0f} s")
             if r.skipped:
                 for s in r.skipped:

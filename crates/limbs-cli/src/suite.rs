@@ -4,7 +4,7 @@ use std::path::Path;
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use limbs_report::suite::{self, SuiteSpec};
+use limbs_report::suite::{self, SuiteSpec, Weights};
 
 /// Options of `limbs suite`.
 #[derive(clap::Args, Debug, Clone)]
@@ -50,6 +50,20 @@ pub struct SuiteArgs {
     /// with the same options.
     #[arg(long, value_name = "DIR")]
     from_cells: Option<String>,
+    /// Which weights of each run folder to evaluate: `final` (final.safetensors) or `best`
+    /// (best.safetensors, the run's best periodic evaluation: the paper's "best performing
+    /// model").
+    #[arg(long, value_enum, default_value_t = WeightsArg::Final)]
+    weights: WeightsArg,
+}
+
+/// `--weights`: which file of each run folder the suite evaluates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum WeightsArg {
+    /// final.safetensors.
+    Final,
+    /// best.safetensors.
+    Best,
 }
 
 impl From<&SuiteArgs> for SuiteSpec {
@@ -63,6 +77,10 @@ impl From<&SuiteArgs> for SuiteSpec {
             sampled: a.sampled,
             jobs: a.jobs,
             limb_sweep: a.limb_sweep,
+            weights: match a.weights {
+                WeightsArg::Final => Weights::Final,
+                WeightsArg::Best => Weights::Best,
+            },
         }
     }
 }

@@ -562,6 +562,67 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
         !missing.status.success() && text.contains("standup/dgn/seed0/standup@2"),
         "{text}"
     );
+
+    // `--weights best` evaluates best.safetensors: the DGN's cells equal those of a tree whose
+    // final.safetensors is that file; a folder without one is skipped with a note.
+    std::fs::copy(
+        format!("{shipped}/standup/dgn/seed1/final.safetensors"),
+        models.join("standup/dgn/seed0/best.safetensors"),
+    )
+    .unwrap();
+    let swapped = base.join("swapped");
+    std::fs::create_dir_all(swapped.join("standup/dgn/seed0")).unwrap();
+    for (from, to) in [
+        ("config.toml", "config.toml"),
+        ("best.safetensors", "final.safetensors"),
+    ] {
+        std::fs::copy(
+            models.join("standup/dgn/seed0").join(from),
+            swapped.join("standup/dgn/seed0").join(to),
+        )
+        .unwrap();
+    }
+    let dgn_rows = |tree: &std::path::Path, extra: &[&str]| -> (Vec<String>, String, String) {
+        let out = base.join("weights-out");
+        std::fs::remove_dir_all(&out).ok();
+        let mut a = vec![
+            "suite",
+            "--models",
+            tree.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--episodes",
+            "2",
+            "--steps",
+            "20",
+            "--limb-sweep",
+            "0",
+        ];
+        a.extend_from_slice(extra);
+        let o = limbs(&a);
+        let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let rows = csv
+            .lines()
+            .filter(|l| l.starts_with("standup,dgn,"))
+            .map(String::from)
+            .collect();
+        let table = std::fs::read_to_string(out.join("table1.md")).unwrap();
+        (rows, table, String::from_utf8_lossy(&o.stderr).into_owned())
+    };
+    let (best, table, stderr) = dgn_rows(&models, &["--weights", "best"]);
+    let (as_final, _, _) = dgn_rows(&swapped, &[]);
+    let (final_rows, plain_table, _) = dgn_rows(&models, &[]);
+    assert!(!best.is_empty());
+    assert_eq!(
+        best, as_final,
+        "--weights best did not evaluate best.safetensors"
+    );
+    assert_ne!(best, final_rows);
+    assert!(table.contains("best.safetensors") && !plain_table.contains("best.safetensors"));
+    assert!(
+        stderr.contains("no best.safetensors"),
+        "the monolithic folder has none: {stderr}"
+    );
     std::fs::remove_dir_all(&base).ok();
 }
 

@@ -188,6 +188,29 @@ pub struct SuiteSpec {
     /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
     /// Default 12.
     pub limb_sweep: usize,
+    /// Which weights of each run folder are evaluated. Default [`Weights::Final`].
+    pub weights: Weights,
+}
+
+/// Which weights of a run folder the suite evaluates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Weights {
+    /// `final.safetensors`: the weights at the end of training.
+    #[default]
+    Final,
+    /// `best.safetensors`: the weights of the run's best periodic evaluation (the paper's
+    /// "best performing model from the training").
+    Best,
+}
+
+impl Weights {
+    /// The file of a run folder that holds these weights.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Weights::Final => "final.safetensors",
+            Weights::Best => "best.safetensors",
+        }
+    }
 }
 
 impl Default for SuiteSpec {
@@ -201,6 +224,7 @@ impl Default for SuiteSpec {
             sampled: false,
             jobs: 2,
             limb_sweep: 12,
+            weights: Weights::Final,
         }
     }
 }
@@ -240,11 +264,11 @@ pub struct Stats {
     pub std: f64,
 }
 
-/// Why the model in `dir` cannot stand in a `task`/`method` folder of the tree: it does not
-/// load (a corrupt or foreign file), or it was trained with another method or for another
-/// task than its folders say. `None`: it can.
-fn unfit_model(dir: &Path, section: &Section, method: &str) -> Option<String> {
-    let loaded = match load_model(dir) {
+/// Why the model in `file` (a run folder's weights) cannot stand in a `task`/`method` folder
+/// of the tree: it does not load (a corrupt or foreign file), or it was trained with another
+/// method or for another task than its folders say. `None`: it can.
+fn unfit_model(file: &Path, section: &Section, method: &str) -> Option<String> {
+    let loaded = match load_model(file) {
         Ok(l) => l,
         Err(e) => return Some(format!("does not load: {e}")),
     };
@@ -275,7 +299,7 @@ type Model = (String, String, PathBuf);
 type Skipped = (PathBuf, String);
 
 /// The models of one task folder, and those skipped.
-fn models_of(root: &Path, section: &Section) -> (Vec<Model>, Vec<Skipped>) {
+fn models_of(root: &Path, section: &Section, weights: Weights) -> (Vec<Model>, Vec<Skipped>) {
     let mut out = Vec::new();
     let mut skipped = Vec::new();
     for method in Method::ALL.map(Method::name) {
@@ -289,14 +313,16 @@ fn models_of(root: &Path, section: &Section) -> (Vec<Model>, Vec<Skipped>) {
             .collect();
         seeds.sort();
         for s in seeds {
-            if !s.join("final.safetensors").exists() {
+            let file = s.join(weights.file_name());
+            if !file.exists() {
                 eprintln!(
-                    "skipping {}: no final.safetensors (still training?)",
-                    s.display()
+                    "skipping {}: no {} (still training?)",
+                    s.display(),
+                    weights.file_name()
                 );
                 continue;
             }
-            if let Some(why) = unfit_model(&s, section, method) {
+            if let Some(why) = unfit_model(&file, section, method) {
                 eprintln!("warning: skipping {}: {why}", s.display());
                 skipped.push((s, why));
                 continue;
@@ -326,10 +352,11 @@ fn evaluate_pair(
     args: &SuiteSpec,
 ) -> Result<PairResult> {
     let context = || format!("{} on {scenario}", model.display());
-    let loaded = load_model(model).map_err(|source| ReportError::Model {
-        context: context(),
-        source,
-    })?;
+    let loaded =
+        load_model(&model.join(args.weights.file_name())).map_err(|source| ReportError::Model {
+            context: context(),
+            source,
+        })?;
     // The plan checked that the model's method and task are its folders' (`unfit_model`).
     let limb_count: Vec<String> = limbs
         .map(|k| format!("episode.num_limbs={k}"))
@@ -471,6 +498,12 @@ fn write_table(
         if args.sampled { "sampled" } else { "deterministic (mean)" },
         args.seed
     );
+    if args.weights == Weights::Best {
+        md.push_str(
+            "Weights: each run's `best.safetensors` (its best periodic evaluation during training, \
+             the paper's \"best performing model\"), not its final ones (`--weights best`).\n",
+        );
+    }
     for sec in sections {
         let methods: Vec<&str> = Method::ALL
             .map(Method::name)
@@ -606,7 +639,7 @@ fn jobs_of(args: &SuiteSpec) -> Result<Jobs> {
     let mut jobs: BTreeMap<Key, PathBuf> = BTreeMap::new();
     let mut skipped = Vec::new();
     for sec in TABLE1.iter().chain(TABLE2) {
-        let (models, unfit) = models_of(root, sec);
+        let (models, unfit) = models_of(root, sec, args.weights);
         for s in unfit {
             if !skipped.contains(&s) {
                 skipped.push(s);
