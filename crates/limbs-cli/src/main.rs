@@ -83,6 +83,10 @@ enum Command {
         /// Hand-written policy that acts when no --model is given.
         #[arg(long, value_enum, default_value = "random")]
         policy: PolicyName,
+        /// With --model: act with mean torques and thresholded link decisions (as `limbs
+        /// suite` and `limbs eval --deterministic` do) instead of sampling.
+        #[arg(long)]
+        deterministic: bool,
         /// Episode seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
@@ -185,6 +189,7 @@ fn run(cli: Cli) -> Result<()> {
             scenario,
             model,
             policy,
+            deterministic,
             seed,
             steps,
             out,
@@ -193,7 +198,7 @@ fn run(cli: Cli) -> Result<()> {
             let actor = episodes::Actor {
                 model: model.as_deref(),
                 policy,
-                deterministic: false,
+                deterministic,
             };
             let mut acting = actor.prepare(&scenario)?;
             episodes::record(&mut acting, seed, steps, &out, html.as_deref())

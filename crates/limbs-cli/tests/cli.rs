@@ -197,6 +197,45 @@ fn bad_input_is_a_message_not_a_panic() {
     assert!(!err.contains("panicked"));
 }
 
+/// `limbs record --deterministic` records the episode `limbs eval --deterministic --record`
+/// records (mean actions), and not the sampled one.
+#[test]
+fn record_deterministic_acts_as_eval_deterministic() {
+    let dir = std::env::temp_dir().join(format!("limbs-cli-det-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/standup/dgn/seed0"
+    );
+    // The recording goes to `--out` for `record`, to `--record` for `eval`.
+    let frames = |args: &[&str], name: &str| -> serde_json::Value {
+        let path = dir.join(name);
+        let mut a = args.to_vec();
+        let flag = if a[0] == "eval" { "--record" } else { "--out" };
+        a.extend([flag, path.to_str().unwrap()]);
+        let o = limbs(&a);
+        assert!(
+            o.status.success(),
+            "{a:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let d: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        d["frames"].clone()
+    };
+    let common = ["--model", model, "--steps", "30", "--seed", "3"];
+    let mut rec = vec!["record", "--deterministic"];
+    rec.extend(common);
+    let mut ev = vec!["eval", "--deterministic", "--episodes", "1"];
+    ev.extend(common);
+    let mut sampled = vec!["record"];
+    sampled.extend(common);
+    let det = frames(&rec, "rec.json");
+    assert_eq!(det, frames(&ev, "eval.json"));
+    assert_ne!(det, frames(&sampled, "sampled.json"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn record_replay_and_render_produce_viewable_files() {
     let dir = std::env::temp_dir().join(format!("limbs-cli-view-{}", std::process::id()));
