@@ -621,6 +621,7 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
         )
         .unwrap();
     }
+    // (DGN rows of results.csv, table1.md + limb-sweep.md, stderr.)
     let dgn_rows = |tree: &std::path::Path, extra: &[&str]| -> (Vec<String>, String, String) {
         let out = base.join("weights-out");
         std::fs::remove_dir_all(&out).ok();
@@ -635,17 +636,18 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
             "--steps",
             "20",
             "--limb-sweep",
-            "0",
+            "1",
         ];
         a.extend_from_slice(extra);
         let o = limbs(&a);
         let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+        let sweep = std::fs::read_to_string(out.join("limb-sweep.md")).unwrap();
         let rows = csv
             .lines()
             .filter(|l| l.starts_with("standup,dgn,"))
             .map(String::from)
             .collect();
-        let table = std::fs::read_to_string(out.join("table1.md")).unwrap();
+        let table = std::fs::read_to_string(out.join("table1.md")).unwrap() + &sweep;
         (rows, table, String::from_utf8_lossy(&o.stderr).into_owned())
     };
     let (best, table, stderr) = dgn_rows(&models, &["--weights", "best"]);
@@ -657,7 +659,9 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
         "--weights best did not evaluate best.safetensors"
     );
     assert_ne!(best, final_rows);
-    assert!(table.contains("best.safetensors") && !plain_table.contains("best.safetensors"));
+    // Both table1.md and limb-sweep.md say which weights.
+    assert_eq!(table.matches("`best.safetensors`").count(), 2, "{table}");
+    assert!(!plain_table.contains("best.safetensors"));
     assert!(
         stderr.contains("no best.safetensors"),
         "the monolithic folder has none: {stderr}"

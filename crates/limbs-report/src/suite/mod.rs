@@ -203,6 +203,18 @@ pub enum Weights {
     Best,
 }
 
+/// The line a table's header gains when the suite evaluated other weights than the final
+/// ones (empty for [`Weights::Final`], so that those tables stay as they were).
+pub(crate) fn weights_note(weights: Weights) -> &'static str {
+    match weights {
+        Weights::Final => "",
+        Weights::Best => {
+            "Weights: each run's `best.safetensors` (its best periodic evaluation during training, \
+             the paper's \"best performing model\"), not its final ones (`--weights best`).\n"
+        }
+    }
+}
+
 impl Weights {
     /// The file of a run folder that holds these weights.
     pub fn file_name(self) -> &'static str {
@@ -498,12 +510,7 @@ fn write_table(
         if args.sampled { "sampled" } else { "deterministic (mean)" },
         args.seed
     );
-    if args.weights == Weights::Best {
-        md.push_str(
-            "Weights: each run's `best.safetensors` (its best periodic evaluation during training, \
-             the paper's \"best performing model\"), not its final ones (`--weights best`).\n",
-        );
-    }
+    md.push_str(weights_note(args.weights));
     for sec in sections {
         let methods: Vec<&str> = Method::ALL
             .map(Method::name)
