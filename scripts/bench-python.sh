@@ -21,6 +21,7 @@ echo "$(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs
 echo
 echo "| round | limbs bench env steps/s | Python LimbsVectorEnv env steps/s | Python / Rust | Python, linger 0 | linger 0 / Rust |"
 echo "|---|---|---|---|---|---|"
+ratio() { python3 -c "import sys; print(f'{float(sys.argv[2]) / float(sys.argv[1]):.3f}')" "$1" "$2"; }
 ratios=()
 ratios0=()
 for r in $(seq "$ROUNDS"); do
@@ -30,8 +31,8 @@ for r in $(seq "$ROUNDS"); do
     | awk '/^best:/ {print $2}')
   py0=$("$PY" "$ROOT/python/benchmarks/vector_env.py" --envs 16 --threads 2 --steps "$STEPS" --repeats 1 --linger 0 \
     | awk '/^best:/ {print $2}')
-  ratio=$(python3 -c "import sys; print(f'{float(sys.argv[2]) / float(sys.argv[1]):.3f}')" "$rust" "$py")
-  ratio0=$(python3 -c "import sys; print(f'{float(sys.argv[2]) / float(sys.argv[1]):.3f}')" "$rust" "$py0")
+  ratio=$(ratio "$rust" "$py")
+  ratio0=$(ratio "$rust" "$py0")
   ratios+=("$ratio")
   ratios0+=("$ratio0")
   echo "| $r | $rust | $py | $ratio | $py0 | $ratio0 |"

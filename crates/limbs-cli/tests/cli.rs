@@ -498,6 +498,31 @@ fn files_of(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>
 
 /// The suite in shards (`--plan`, then `--only ... --cells-out`, then `--from-cells`), as
 /// `python -m limbs.cluster suite` runs it, writes the same bytes as one `limbs suite`.
+/// `limbs suite` over `models` into `out` with 2 episodes of 20 steps per pair, the limb sweep
+/// up to `limb_sweep`, and `extra`: its output and its arguments.
+fn tiny_suite(
+    models: &std::path::Path,
+    out: &std::path::Path,
+    limb_sweep: &str,
+    extra: &[&str],
+) -> (std::process::Output, Vec<String>) {
+    let mut a = vec![
+        "suite",
+        "--models",
+        models.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--steps",
+        "20",
+        "--limb-sweep",
+        limb_sweep,
+    ];
+    a.extend_from_slice(extra);
+    (limbs(&a), a.into_iter().map(String::from).collect())
+}
+
 #[test]
 fn suite_in_shards_writes_the_same_files_as_one_run() {
     let base = std::env::temp_dir().join(format!("limbs-cli-shards-{}", std::process::id()));
@@ -512,21 +537,7 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
     }
     let out = base.join("results");
     let common = |extra: &[&str]| {
-        let mut a = vec![
-            "suite",
-            "--models",
-            models.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--episodes",
-            "2",
-            "--steps",
-            "20",
-            "--limb-sweep",
-            "2",
-        ];
-        a.extend_from_slice(extra);
-        let o = limbs(&a);
+        let (o, a) = tiny_suite(&models, &out, "2", extra);
         assert!(
             o.status.success(),
             "{a:?}: {}",
@@ -625,21 +636,7 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
     let dgn_rows = |tree: &std::path::Path, extra: &[&str]| -> (Vec<String>, String, String) {
         let out = base.join("weights-out");
         std::fs::remove_dir_all(&out).ok();
-        let mut a = vec![
-            "suite",
-            "--models",
-            tree.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--episodes",
-            "2",
-            "--steps",
-            "20",
-            "--limb-sweep",
-            "1",
-        ];
-        a.extend_from_slice(extra);
-        let o = limbs(&a);
+        let (o, _) = tiny_suite(tree, &out, "1", extra);
         let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
         let sweep = std::fs::read_to_string(out.join("limb-sweep.md")).unwrap();
         let rows = csv

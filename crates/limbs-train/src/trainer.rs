@@ -144,13 +144,29 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     run(Start::Resumed(Box::new(loaded)), lock, opts)
 }
 
-/// The last row of the folder's evaluation log, if any.
-fn last_logged_eval(dir: &Path) -> Result<Option<EvalRow>, TrainError> {
+/// The rows of the folder's evaluation log (none without one).
+fn logged_evals(dir: &Path) -> Result<Vec<EvalRow>, TrainError> {
     let path = dir.join("eval.jsonl");
     if !path.exists() {
-        return Ok(None);
+        return Ok(Vec::new());
     }
-    Ok(crate::metrics::read_jsonl::<EvalRow>(&path)?.pop())
+    crate::metrics::read_jsonl::<EvalRow>(&path)
+}
+
+/// The last row of the folder's evaluation log, if any.
+fn last_logged_eval(dir: &Path) -> Result<Option<EvalRow>, TrainError> {
+    Ok(logged_evals(dir)?.pop())
+}
+
+/// Writes a weights-only file (`final.safetensors`, `best.safetensors`): the policy and the
+/// observation normaliser, no optimiser or resume state.
+fn save_weights(
+    path: &Path,
+    policy: &FlatPolicy,
+    collector: &Collector,
+    meta: &CheckpointMeta,
+) -> Result<(), TrainError> {
+    checkpoint::save(path, policy, None, collector.agent.obs_rms(), meta, None)
 }
 
 impl CheckpointMeta {
@@ -182,11 +198,7 @@ impl CheckpointMeta {
 /// The highest mean score in the folder's evaluation log (`-inf` without one): what a
 /// resumed run's next evaluation must beat to replace `best.safetensors`.
 fn best_logged_score(dir: &Path) -> Result<f64, TrainError> {
-    let path = dir.join("eval.jsonl");
-    if !path.exists() {
-        return Ok(f64::NEG_INFINITY);
-    }
-    Ok(crate::metrics::read_jsonl::<EvalRow>(&path)?
+    Ok(logged_evals(dir)?
         .iter()
         .map(|r| r.score_mean)
         .fold(f64::NEG_INFINITY, f64::max))
@@ -490,6 +502,11 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                     .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
             ));
             // ---- evaluate and checkpoint ----
+            // What a file written now records of the run (its clock read when it is written).
+            let meta_now = |collector: &Collector| {
+                let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
+                CheckpointMeta::of_run(&cfg, &env_cfg, update, global_step, elapsed_s, collector)
+            };
             let last = update == num_updates;
             let stopping = update == stop_at;
             if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
@@ -497,37 +514,14 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                 eval_log.write(&row)?;
                 if row.score_mean > best_score {
                     best_score = row.score_mean;
-                    let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
-                    let meta = CheckpointMeta::of_run(
-                        &cfg,
-                        &env_cfg,
-                        update,
-                        global_step,
-                        elapsed_s,
-                        &collector,
-                    );
-                    checkpoint::save(
-                        &dir.join("best.safetensors"),
-                        &policy,
-                        None,
-                        collector.agent.obs_rms(),
-                        &meta,
-                        None,
-                    )?;
+                    let meta = meta_now(&collector);
+                    save_weights(&dir.join("best.safetensors"), &policy, &collector, &meta)?;
                 }
                 last_eval = Some(row);
             }
             if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0)
             {
-                let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
-                let meta = CheckpointMeta::of_run(
-                    &cfg,
-                    &env_cfg,
-                    update,
-                    global_step,
-                    elapsed_s,
-                    &collector,
-                );
+                let meta = meta_now(&collector);
                 let resume = checkpoint::ResumeState {
                     collector: collector.state(),
                     shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),
@@ -542,14 +536,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                 )?;
                 last_checkpoint = Some(update);
                 if last {
-                    checkpoint::save(
-                        &dir.join("final.safetensors"),
-                        &policy,
-                        None,
-                        collector.agent.obs_rms(),
-                        &meta,
-                        None,
-                    )?;
+                    save_weights(&dir.join("final.safetensors"), &policy, &collector, &meta)?;
                 }
             }
         }
