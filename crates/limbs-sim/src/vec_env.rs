@@ -13,7 +13,7 @@
 //! flags false).
 
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -50,6 +50,50 @@ pub struct FinishedEpisode {
     pub stats: EpisodeStats,
 }
 
+/// Spins while `busy()` holds, for at most about `limit`; the clock is read every 64 checks
+/// (reading it is a call into the kernel's vDSO, dearer than the check).
+fn spin_while(busy: impl Fn() -> bool, limit: Duration) {
+    let start = Instant::now();
+    loop {
+        for _ in 0..64 {
+            if !busy() {
+                return;
+            }
+            std::hint::spin_loop();
+        }
+        if start.elapsed() >= limit {
+            return;
+        }
+    }
+}
+
+/// Steps the first share on the calling thread and the others on `helpers`; returns when
+/// all are done. The caller spins for up to [`CALLER_SPIN`] for the helpers' shares before
+/// blocking, so that a share finishing a little after the caller's costs no wake-up.
+fn step_beside<'a>(
+    helpers: &rayon::ThreadPool,
+    mut shares: impl Iterator<Item = Share<'a>>,
+    n: usize,
+) {
+    let done = AtomicUsize::new(0);
+    helpers.in_place_scope(|scope| {
+        let Some(mine) = shares.next() else {
+            return;
+        };
+        let mut spawned = 0;
+        for share in shares {
+            spawned += 1;
+            let done = &done;
+            scope.spawn(move |_| {
+                share.run(n);
+                done.fetch_add(1, Ordering::Release);
+            });
+        }
+        mine.run(n);
+        spin_while(|| done.load(Ordering::Acquire) < spawned, CALLER_SPIN);
+    });
+}
+
 /// `num_envs` arenas of the same config.
 pub struct VecEnv {
     envs: Vec<Env>,
@@ -68,11 +112,64 @@ pub struct VecEnv {
     linger: Duration,
     /// Steps begun: a lingering thread stops spinning when it changes.
     steps_begun: Arc<AtomicU64>,
+    /// For a caller outside `pool`: `threads − 1` helper threads that step their shares of
+    /// the batch while the caller steps the first share itself (built at its first step).
+    helpers: Option<Arc<rayon::ThreadPool>>,
+}
+
+/// How long a caller stepping beside the helpers spins for their shares before blocking.
+const CALLER_SPIN: Duration = Duration::from_millis(1);
+
+/// Steps one environment, or starts its next episode when a reset is pending.
+fn step_slot(
+    env: &mut Env,
+    actions: &[LimbAction],
+    out: &mut StepOutcome,
+    pending: &mut bool,
+) -> SimResult<()> {
+    if *pending {
+        // Next-step auto-reset: this step starts the next episode instead.
+        env.reset(None);
+        *pending = false;
+        *out = StepOutcome::default();
+    } else {
+        *out = env.step(actions)?;
+    }
+    Ok(())
+}
+
+/// Contiguous slices of the batch's per-environment state: what one thread steps.
+struct Share<'a> {
+    envs: &'a mut [Env],
+    actions: &'a [LimbAction],
+    outcomes: &'a mut [StepOutcome],
+    pending: &'a mut [bool],
+    results: &'a mut [SimResult<()>],
+}
+
+impl Share<'_> {
+    fn run(self, n: usize) {
+        for ((((env, acts), out), pending), result) in self
+            .envs
+            .iter_mut()
+            .zip(self.actions.chunks(n))
+            .zip(self.outcomes.iter_mut())
+            .zip(self.pending.iter_mut())
+            .zip(self.results.iter_mut())
+        {
+            *result = step_slot(env, acts, out, pending);
+        }
+    }
 }
 
 impl VecEnv {
     /// Builds `num_envs` arenas seeded by [`env_seed`]; `threads > 1` steps them on a
     /// dedicated pool of that many threads (results are identical for any thread count).
+    /// A [`Self::step`] called from inside that pool (a loop under [`Self::thread_pool`]'s
+    /// `install`) lets rayon split the batch; one called from any other thread steps the
+    /// first of `threads` contiguous shares on the calling thread and the others on
+    /// `threads − 1` helper threads, so that a step hands work over once instead of
+    /// waking a pool and then the caller.
     pub fn new(cfg: EnvConfig, num_envs: usize, seed: u64, threads: usize) -> SimResult<Self> {
         if num_envs == 0 {
             return Err(SimError::invalid("num_envs", 0, "an integer >= 1"));
@@ -106,6 +203,7 @@ impl VecEnv {
             num_limbs: n,
             linger: Duration::ZERO,
             steps_begun: Arc::new(AtomicU64::new(0)),
+            helpers: None,
         };
         v.gather();
         Ok(v)
@@ -122,10 +220,10 @@ impl VecEnv {
     /// from outside the pool with work of its own between steps (a Python loop drawing
     /// actions) otherwise pays, every step, for waking threads that fell asleep in the gap,
     /// which on a virtual machine whose idle CPUs halt costs more than the gap itself. One
-    /// thread fewer than the pool has spins (the caller's work needs a CPU), checking for
-    /// the next step; it stops as soon as that step begins or `linger` has passed, so a
-    /// caller busy with something else for longer loses at most `linger` of one CPU.
-    /// Results do not depend on it. No effect with one thread.
+    /// thread fewer than the batch has spins (the caller steps a share itself and its work
+    /// needs a CPU), checking for the next step; it stops as soon as that step begins or
+    /// `linger` has passed, so a caller busy with something else for longer loses at most
+    /// `linger` of each spinning CPU. Results do not depend on it. No effect with one thread.
     pub fn with_linger(mut self, linger: Duration) -> Self {
         self.linger = linger;
         self
@@ -176,22 +274,9 @@ impl VecEnv {
                 });
             }
         }
-        let work = |(env, (acts, (out, pending))): (
-            &mut Env,
-            (&[LimbAction], (&mut StepOutcome, &mut bool)),
-        )| {
-            if *pending {
-                // Next-step auto-reset: this step starts the next episode instead.
-                env.reset(None);
-                *pending = false;
-                *out = StepOutcome::default();
-            } else {
-                *out = env.step(acts)?;
-            }
-            Ok::<_, SimError>(())
-        };
         let results: Vec<SimResult<()>> = match &self.pool {
-            Some(pool) => pool.install(|| {
+            // Inside the pool (the trainer's loop runs there): rayon splits the batch.
+            Some(pool) if pool.current_thread_index().is_some() => pool.install(|| {
                 self.envs
                     .par_iter_mut()
                     .zip(
@@ -201,9 +286,40 @@ impl VecEnv {
                                 .zip(self.pending_reset.par_iter_mut()),
                         ),
                     )
-                    .map(work)
+                    .map(|(env, (acts, (out, pending)))| step_slot(env, acts, out, pending))
                     .collect()
             }),
+            // From outside (a Python loop, `limbs bench`): the caller steps a share itself.
+            Some(pool) => {
+                let threads = pool.current_num_threads();
+                let helpers = self.helpers.get_or_insert_with(|| {
+                    Arc::new(
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads - 1)
+                            .build()
+                            .expect("thread pool"),
+                    )
+                });
+                let mut results: Vec<SimResult<()>> =
+                    (0..self.envs.len()).map(|_| Ok(())).collect();
+                let per = self.envs.len().div_ceil(threads);
+                let shares = self
+                    .envs
+                    .chunks_mut(per)
+                    .zip(actions.chunks(per * n))
+                    .zip(self.outcomes.chunks_mut(per))
+                    .zip(self.pending_reset.chunks_mut(per))
+                    .zip(results.chunks_mut(per))
+                    .map(|((((envs, actions), outcomes), pending), results)| Share {
+                        envs,
+                        actions,
+                        outcomes,
+                        pending,
+                        results,
+                    });
+                step_beside(helpers, shares, n);
+                results
+            }
             None => self
                 .envs
                 .iter_mut()
@@ -212,7 +328,7 @@ impl VecEnv {
                         .chunks(n)
                         .zip(self.outcomes.iter_mut().zip(self.pending_reset.iter_mut())),
                 )
-                .map(work)
+                .map(|(env, (acts, (out, pending)))| step_slot(env, acts, out, pending))
                 .collect(),
         };
         for (k, r) in results.into_iter().enumerate() {
@@ -255,16 +371,19 @@ impl VecEnv {
     /// Keeps all but one of the pool's threads spinning until step `begun + 1` begins or
     /// `linger` passes ([`Self::with_linger`]).
     fn linger_after(&self, begun: u64) {
-        let Some(pool) = self.pool.as_ref().filter(|_| !self.linger.is_zero()) else {
+        if self.linger.is_zero() {
             return;
+        }
+        // Beside a caller every helper spins; inside the pool, all but the caller's thread.
+        let (pool, spinners) = match (&self.helpers, &self.pool) {
+            (Some(h), _) => (h, h.current_num_threads()),
+            (None, Some(p)) => (p, p.current_num_threads() - 1),
+            (None, None) => return,
         };
-        for _ in 1..pool.current_num_threads() {
+        for _ in 0..spinners {
             let (steps_begun, linger) = (self.steps_begun.clone(), self.linger);
             pool.spawn(move || {
-                let start = Instant::now();
-                while steps_begun.load(Ordering::Acquire) == begun && start.elapsed() < linger {
-                    std::hint::spin_loop();
-                }
+                spin_while(|| steps_begun.load(Ordering::Acquire) == begun, linger);
             });
         }
     }

@@ -444,29 +444,46 @@ fn same_seed_and_actions_give_bit_identical_trajectories() {
     assert_eq!(first, run(&mut env));
 }
 
+/// A batch's trajectory does not depend on its thread count, on whether it is stepped from
+/// inside its pool (the trainer's loop) or beside it (the caller stepping one share, as from
+/// Python or `limbs bench`), on shares of unequal size (5 arenas on 2 or 3 threads), or on
+/// lingering threads; short episodes put next-step resets inside the shares.
 #[test]
-fn vec_env_is_identical_for_one_and_two_threads() {
-    let cfg = scenario::load("standup").unwrap();
-    let roll = |threads: usize, linger_us: u64| {
-        let mut v = VecEnv::new(cfg.clone(), 4, 3, threads)
+fn vec_env_is_identical_for_any_thread_count_inside_or_beside_its_pool() {
+    let mut cfg = scenario::load("standup").unwrap();
+    cfg.episode.max_steps = 37;
+    let roll = |threads: usize, linger_us: u64, inside: bool| {
+        let mut v = VecEnv::new(cfg.clone(), 5, 3, threads)
             .unwrap()
+            .with_autoreset(Autoreset::NextStep)
             .with_linger(std::time::Duration::from_micros(linger_us));
         let mut ctl = RandomController::new(1);
-        let mut actions = idle(4 * 6);
+        let mut actions = idle(5 * 6);
         let mut out = Vec::new();
-        for _ in 0..100 {
-            for (e, chunk) in actions.chunks_mut(6).enumerate() {
-                ctl.act(&v.envs()[e], chunk);
+        let mut go = |v: &mut VecEnv| {
+            for _ in 0..100 {
+                for (e, chunk) in actions.chunks_mut(6).enumerate() {
+                    ctl.act(&v.envs()[e], chunk);
+                }
+                v.step(&actions).unwrap();
+                out.extend(v.observations().iter().map(|x| x.to_bits()));
+                out.extend(v.rewards().iter().map(|x| x.to_bits()));
+                out.extend(v.outcomes().iter().map(|o| o.truncated as u32));
             }
-            v.step(&actions).unwrap();
-            out.extend(v.observations().iter().map(|x| x.to_bits()));
+        };
+        match v.thread_pool().filter(|_| inside) {
+            Some(pool) => pool.install(|| go(&mut v)),
+            None => go(&mut v),
         }
         out
     };
-    let one = roll(1, 0);
-    assert_eq!(one, roll(2, 0));
+    let one = roll(1, 0, false);
+    for threads in [2, 3] {
+        assert_eq!(one, roll(threads, 0, false), "{threads} threads, beside");
+        assert_eq!(one, roll(threads, 0, true), "{threads} threads, inside");
+    }
     // Threads kept awake between steps (the Python vector env's default) change nothing.
-    assert_eq!(one, roll(2, 2000));
+    assert_eq!(one, roll(2, 2000, false));
 }
 
 #[test]
