@@ -15,8 +15,8 @@ def load_model(path: str, deterministic: bool = True, seed: int = 0) -> "_limbs.
     actions (or ``(E, N, 5)`` for a batch). ``deterministic`` acts on the distribution's
     mode (the suite's setting); else it samples from a stream started by ``seed``.
     A batch acts as each arena alone, bit for bit where ``limbs._limbs.matmul_kernel()`` is
-    ``"avx512"``; with the ``"gemm"`` kernel (CPUs without AVX-512) the batch's float32
-    sums are blocked by its row count and may differ in the last bits.
+    ``"avx512"`` or ``"avx2"``; with the ``"gemm"`` kernel (CPUs without AVX2) the batch's
+    float32 sums are blocked by its row count and may differ in the last bits.
     """
     return _limbs.Model(str(path), deterministic, seed)
 

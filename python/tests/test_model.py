@@ -45,8 +45,8 @@ def check_against_reference(run_dir, scenario="standup"):
         clear = np.abs(out[:, 3:5]) > tol
         theirs = np.where(out[:, 3:5] > 0, 1.0, -1.0)
         assert np.array_equal(ours[:, 3:5][clear], theirs[clear])
-    # A batch of arenas acts as each arena alone: bit for bit with the AVX-512 kernel; with
-    # the gemm crate's (CPUs without AVX-512), whose blocking follows the row count, within
+    # A batch of arenas acts as each arena alone: bit for bit with the hand-written kernels
+    # (AVX-512, AVX2); with the gemm crate's (CPUs without AVX2), whose blocking follows the row count, within
     # the same float32 tolerance, the link switches equal wherever they are clear of zero.
     obs = np.stack([d[0] for d in data[:4]])
     parents = np.stack([d[1] for d in data[:4]])
@@ -54,7 +54,7 @@ def check_against_reference(run_dir, scenario="standup"):
     assert batch.shape == (4, 6, 5)
     for k in range(4):
         alone = model.act(obs[k], parents[k])
-        if limbs._limbs.matmul_kernel() == "avx512":
+        if limbs._limbs.matmul_kernel() in ("avx512", "avx2"):
             assert np.array_equal(batch[k], alone)
             continue
         out, scale = ref.outputs_and_scale(obs[k], parents[k])

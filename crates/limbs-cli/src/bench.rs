@@ -311,10 +311,7 @@ fn learning_bench(repeats: usize, threads: &[usize], dump: Option<&std::path::Pa
     }
     use limbs_policy::fused::linalg::{kernel, set_kernel, Kernel};
     let chosen = kernel();
-    let mut kernels = vec![Kernel::GemmCrate];
-    if Kernel::best() == Kernel::Avx512 {
-        kernels.push(Kernel::Avx512);
-    }
+    let kernels = Kernel::all_supported();
     let mut base = None;
     let mut rows = Vec::new();
     for &t in threads {

@@ -58,16 +58,14 @@ fn scenario_config(scenario: &str, overrides: Vec<String>) -> PyResult<String> {
     serde_json::to_string(&cfg).map_err(|e| PyRuntimeError::new_err(e.to_string()))
 }
 
-/// The matrix-product kernel the policies act with on this CPU: `"avx512"` (the hand-written
-/// kernel, whose every output row is the same whatever the number of rows) or `"gemm"` (the
-/// `gemm` crate, whose blocking depends on the row count, so that a batch of arenas can
-/// differ from each arena alone in the last bits of float32).
+/// The matrix-product kernel the policies act with on this CPU: `"avx512"` or `"avx2"` (the
+/// hand-written kernels, which give the same bits and whose every output row is the same
+/// whatever the number of rows) or `"gemm"` (the `gemm` crate, whose blocking depends on the
+/// row count, so that a batch of arenas can differ from each arena alone in the last bits
+/// of float32).
 #[pyfunction]
 fn matmul_kernel() -> &'static str {
-    match limbs_policy::fused::linalg::kernel() {
-        limbs_policy::fused::linalg::Kernel::Avx512 => "avx512",
-        limbs_policy::fused::linalg::Kernel::GemmCrate => "gemm",
-    }
+    limbs_policy::fused::linalg::kernel().name()
 }
 
 /// The module.

@@ -4,13 +4,16 @@
 //! Every matrix is a row-major `f32` slice with an explicit row stride (elements), so that
 //! a block of columns of a wider buffer can be read or written in place.
 //!
-//! Two kernels compute the same products: the `gemm` crate, and a hand-written AVX-512
-//! kernel (`std::arch`) for the policies' small shapes (a few hundred rows, 32–136 deep,
-//! 32–64 wide), which gemm packs anew on every call. The AVX-512 kernel is used when the
-//! CPU has it ([`Kernel::best`]); `limbs bench --learning` times both in one run
-//! (BENCHMARKS.md). Transposed operands are copied into a transposed scratch first (1–2 %
-//! of a product's work at these shapes), so one kernel serves all three products. The
-//! choice is made once per process, so results are reproducible on one machine.
+//! Three kernels compute the same products: the `gemm` crate, and two hand-written ones
+//! (`std::arch`, AVX-512 and AVX2 with FMA) for the policies' small shapes (a few hundred
+//! rows, 32–136 deep, 32–64 wide), which gemm packs anew on every call. The widest the CPU
+//! has is used ([`Kernel::best`]); `limbs bench --learning` times every kernel the CPU runs
+//! in one run (BENCHMARKS.md). The two hand-written kernels sum each output element in the
+//! same order with the same fused multiply-adds, so they give the same bits, and every
+//! output row is the same whatever the number of rows. Transposed operands are copied into
+//! a transposed scratch first (1–2 % of a product's work at these shapes), so one kernel
+//! serves all three products. The choice is made once per process, so results are
+//! reproducible on one machine.
 
 use std::cell::RefCell;
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -24,20 +27,54 @@ pub enum Kernel {
     GemmCrate,
     /// The hand-written AVX-512 kernel (x86-64 CPUs with AVX-512F).
     Avx512,
+    /// The hand-written AVX2 kernel (x86-64 CPUs with AVX2 and FMA).
+    Avx2,
 }
 
 impl Kernel {
-    /// The fastest kernel this CPU runs: AVX-512 where available, else the `gemm` crate.
-    pub fn best() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return Kernel::Avx512;
+    /// Whether this CPU runs the kernel.
+    pub fn supported(self) -> bool {
+        match self {
+            Kernel::GemmCrate => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
         }
-        Kernel::GemmCrate
+    }
+
+    /// Every kernel this CPU runs, the `gemm` crate first.
+    pub fn all_supported() -> Vec<Self> {
+        [Kernel::GemmCrate, Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .filter(|k| k.supported())
+            .collect()
+    }
+
+    /// The fastest kernel this CPU runs: AVX-512, else AVX2, else the `gemm` crate.
+    pub fn best() -> Self {
+        [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.supported())
+            .unwrap_or(Kernel::GemmCrate)
+    }
+
+    /// The kernel's short name: `"gemm"`, `"avx512"` or `"avx2"`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kernel::GemmCrate => "gemm",
+            Kernel::Avx512 => "avx512",
+            Kernel::Avx2 => "avx2",
+        }
     }
 }
 
-/// 0: not chosen yet, 1: gemm crate, 2: AVX-512.
+/// 0: not chosen yet, 1: gemm crate, 2: AVX-512, 3: AVX2.
 static KERNEL: AtomicU8 = AtomicU8::new(0);
 
 /// The kernel in use (chosen by [`Kernel::best`] on first use unless [`set_kernel`] was called).
@@ -45,6 +82,7 @@ pub fn kernel() -> Kernel {
     match KERNEL.load(Ordering::Relaxed) {
         1 => Kernel::GemmCrate,
         2 => Kernel::Avx512,
+        3 => Kernel::Avx2,
         _ => {
             let k = Kernel::best();
             set_kernel(k);
@@ -53,25 +91,22 @@ pub fn kernel() -> Kernel {
     }
 }
 
-/// Chooses the kernel for the whole process (benchmarks compare the two). A kernel the CPU
+/// Chooses the kernel for the whole process (benchmarks compare them). A kernel the CPU
 /// cannot run falls back to the `gemm` crate.
 pub fn set_kernel(k: Kernel) {
-    let k = if k == Kernel::Avx512 && Kernel::best() != Kernel::Avx512 {
-        Kernel::GemmCrate
-    } else {
-        k
-    };
+    let k = if k.supported() { k } else { Kernel::GemmCrate };
     KERNEL.store(
         match k {
             Kernel::GemmCrate => 1,
             Kernel::Avx512 => 2,
+            Kernel::Avx2 => 3,
         },
         Ordering::Relaxed,
     );
 }
 
 thread_local! {
-    /// Scratch for a transposed right operand of the AVX-512 path.
+    /// Scratch for a transposed right operand of the hand-written kernels.
     static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
 }
 
@@ -185,16 +220,12 @@ fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulat
         return;
     }
     #[cfg(target_arch = "x86_64")]
-    if kernel() == Kernel::Avx512 && !ta {
-        avx512_product(dst, a, b, tb, acc);
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if kernel() == Kernel::Avx512 && ta && !tb {
-        // SAFETY: the CPU has AVX-512F (`set_kernel` never selects it otherwise); the views
-        // are bounds-checked and the shapes agree (checked above).
-        unsafe { avx512::tn(dst, a, b, acc == Accumulate::Add) };
-        return;
+    {
+        let k = kernel();
+        if k != Kernel::GemmCrate && !(ta && tb) {
+            hand_written_product(k, dst, a, ta, b, tb, acc);
+            return;
+        }
     }
     // Strides in elements: (column stride, row stride) of each operand as used.
     let (a_cs, a_rs) = if ta {
@@ -252,16 +283,73 @@ fn oriented<'b>(a: MatRef<'b>, transpose: bool, buf: &'b mut Vec<f32>) -> MatRef
     MatRef::new(buf, a.cols, a.rows)
 }
 
-/// `dst (+)= a · op(b)` on the AVX-512 kernel; a transposed `b` is copied transposed first.
+/// `dst (+)= op(a) · op(b)` on a hand-written kernel (`k` is not the gemm crate, and not
+/// both operands transposed): `op(a) = aᵀ` is read in place, a transposed `b` is copied
+/// transposed first.
 #[cfg(target_arch = "x86_64")]
-fn avx512_product(dst: MatMut, a: MatRef, b: MatRef, tb: bool, acc: Accumulate) {
+fn hand_written_product(
+    k: Kernel,
+    dst: MatMut,
+    a: MatRef,
+    ta: bool,
+    b: MatRef,
+    tb: bool,
+    acc: Accumulate,
+) {
     SCRATCH.with(|cell| {
         let mut buf = cell.borrow_mut();
         let b = oriented(b, tb, &mut buf);
-        // SAFETY: the CPU has AVX-512F (`set_kernel` never selects it otherwise), the
-        // views are bounds-checked and their shapes agree (checked by `product`).
-        unsafe { avx512::nn(dst, a, b, acc == Accumulate::Add) }
+        let (raw, m, n) = Raw::new(dst, a, ta, b, acc == Accumulate::Add);
+        // SAFETY: `set_kernel` selects a hand-written kernel only where the CPU runs it;
+        // the views are bounds-checked and their shapes agree (checked by `product`), so
+        // `raw` addresses only elements inside them.
+        unsafe {
+            match k {
+                Kernel::Avx512 => avx512::run(&raw, m, n),
+                _ => avx2::run(&raw, m, n),
+            }
+        }
     });
+}
+
+/// Raw parts of one product for the hand-written kernels: `C[i][j] (+)= Σ_p A(i, p) · B[p][j]`
+/// over `p` in order, where `A(i, p)` is `a[i·ai + p·ap]` (so that `Aᵀ` is the same code
+/// with the strides swapped).
+#[cfg(target_arch = "x86_64")]
+struct Raw {
+    a: *const f32,
+    ai: usize,
+    ap: usize,
+    b: *const f32,
+    ldb: usize,
+    c: *mut f32,
+    ldc: usize,
+    k: usize,
+    add: bool,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Raw {
+    /// `c (+)= op(a) · b` (`op(a)` is `aᵀ` when `ta`) and its `(m, n)`.
+    fn new(c: MatMut, a: MatRef, ta: bool, b: MatRef, add: bool) -> (Self, usize, usize) {
+        let (ai, ap, m, k) = if ta {
+            (1, a.stride, a.cols, a.rows)
+        } else {
+            (a.stride, 1, a.rows, a.cols)
+        };
+        let raw = Raw {
+            a: a.data.as_ptr(),
+            ai,
+            ap,
+            b: b.data.as_ptr(),
+            ldb: b.stride,
+            c: c.data.as_mut_ptr(),
+            ldc: c.stride,
+            k,
+            add,
+        };
+        (raw, m, b.cols)
+    }
 }
 
 /// `dst {=, +=} a · b`.
@@ -279,14 +367,13 @@ pub fn matmul_nt(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate) {
     product(dst, a, false, b, true, acc);
 }
 
-/// The AVX-512 kernels for row-major strided operands: `C (+)= A · B` ([`avx512::nn`]) and
-/// `C (+)= Aᵀ · B` ([`avx512::tn`]), each holding 4 rows × up to 64 columns of `C` in
-/// registers, the last 16-column vector masked at the matrix's edge.
+/// The AVX-512 kernel for row-major strided operands ([`Raw`]): 4 rows × up to 64 columns
+/// of `C` in registers, the last 16-column vector masked at the matrix's edge.
 #[cfg(target_arch = "x86_64")]
 mod avx512 {
     use std::arch::x86_64::*;
 
-    use super::{MatMut, MatRef};
+    use super::Raw;
 
     /// Lane mask of the `len` (≤ 16) columns of a vector.
     #[inline]
@@ -298,61 +385,13 @@ mod avx512 {
         }
     }
 
-    /// Raw parts of one product: `C[i][j] (+)= Σ_p A(i, p) · B[p][j]`, where `A(i, p)` is
-    /// `a[i·ai + p·ap]` (so that `Aᵀ` is the same code with the strides swapped).
-    struct Raw {
-        a: *const f32,
-        ai: usize,
-        ap: usize,
-        b: *const f32,
-        ldb: usize,
-        c: *mut f32,
-        ldc: usize,
-        k: usize,
-        add: bool,
-    }
-
-    /// # Safety
-    /// The CPU must have AVX-512F; `a` is `m × k`, `b` is `k × n`, `c` is `m × n`, each
-    /// inside its slice (the views check it).
-    #[target_feature(enable = "avx512f")]
-    pub unsafe fn nn(c: MatMut, a: MatRef, b: MatRef, add: bool) {
-        let raw = Raw {
-            a: a.data.as_ptr(),
-            ai: a.stride,
-            ap: 1,
-            b: b.data.as_ptr(),
-            ldb: b.stride,
-            c: c.data.as_mut_ptr(),
-            ldc: c.stride,
-            k: a.cols,
-            add,
-        };
-        unsafe { run(&raw, a.rows, b.cols) }
-    }
-
-    /// `C (+)= Aᵀ · B` with `a` `k × m` (read transposed), `b` `k × n`, `c` `m × n`.
+    /// `C (+)= A · B` over `m × n` (see [`Raw`]).
     ///
     /// # Safety
-    /// As [`nn`].
+    /// The CPU must have AVX-512F; every element `raw` addresses for `m × n` must lie
+    /// inside its matrix.
     #[target_feature(enable = "avx512f")]
-    pub unsafe fn tn(c: MatMut, a: MatRef, b: MatRef, add: bool) {
-        let raw = Raw {
-            a: a.data.as_ptr(),
-            ai: 1,
-            ap: a.stride,
-            b: b.data.as_ptr(),
-            ldb: b.stride,
-            c: c.data.as_mut_ptr(),
-            ldc: c.stride,
-            k: a.rows,
-            add,
-        };
-        unsafe { run(&raw, a.cols, b.cols) }
-    }
-
-    #[target_feature(enable = "avx512f")]
-    unsafe fn run(raw: &Raw, m: usize, n: usize) {
+    pub unsafe fn run(raw: &Raw, m: usize, n: usize) {
         let mut j = 0;
         while j < n {
             let width = (n - j).min(64);
@@ -421,9 +460,117 @@ mod avx512 {
     }
 }
 
+/// The AVX2 kernel for row-major strided operands ([`Raw`]): 4 rows × up to 16 columns of
+/// `C` in registers (8 accumulators), the last 8-column vector masked at the matrix's
+/// edge. Each element is summed as the AVX-512 kernel sums it (one FMA per `p`, in order,
+/// from zero), so both give the same bits.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    use super::Raw;
+
+    /// `MASKS[8 - len..16 - len]`: `len` (1..=8) lanes on, the rest off.
+    static MASKS: [i32; 16] = [-1, -1, -1, -1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0];
+
+    /// `C (+)= A · B` over `m × n` (see [`Raw`]).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA; every element `raw` addresses for `m × n` must lie
+    /// inside its matrix.
+    #[target_feature(enable = "avx2,fma")]
+    pub unsafe fn run(raw: &Raw, m: usize, n: usize) {
+        let mut j = 0;
+        while j < n {
+            let width = (n - j).min(16);
+            let tail = width - 8 * ((width - 1) / 8);
+            // SAFETY: `tail` is in 1..=8, so the 8 lanes read lie inside `MASKS`.
+            let last = unsafe { _mm256_loadu_si256(MASKS.as_ptr().add(8 - tail).cast()) };
+            let masked = tail < 8;
+            let mut i = 0;
+            macro_rules! rows {
+                ($r:literal) => {
+                    match (width.div_ceil(8), masked) {
+                        (1, false) => unsafe { block::<$r, 1, false>(raw, i, j, last) },
+                        (1, true) => unsafe { block::<$r, 1, true>(raw, i, j, last) },
+                        (_, false) => unsafe { block::<$r, 2, false>(raw, i, j, last) },
+                        (_, true) => unsafe { block::<$r, 2, true>(raw, i, j, last) },
+                    }
+                };
+            }
+            while i + 4 <= m {
+                rows!(4);
+                i += 4;
+            }
+            while i < m {
+                rows!(1);
+                i += 1;
+            }
+            j += 16;
+        }
+    }
+
+    /// Rows `i..i+R` and the `V` vectors of columns from `j` of `C`; with `MASKED` the last
+    /// vector is read and written through `last`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn block<const R: usize, const V: usize, const MASKED: bool>(
+        raw: &Raw,
+        i: usize,
+        j: usize,
+        last: __m256i,
+    ) {
+        unsafe {
+            let edge = |v: usize| MASKED && v + 1 == V;
+            let mut acc = [[_mm256_setzero_ps(); V]; R];
+            for p in 0..raw.k {
+                let row = raw.b.add(p * raw.ldb + j);
+                let mut bv = [_mm256_setzero_ps(); V];
+                for (v, b) in bv.iter_mut().enumerate() {
+                    *b = if edge(v) {
+                        _mm256_maskload_ps(row.add(8 * v), last)
+                    } else {
+                        _mm256_loadu_ps(row.add(8 * v))
+                    };
+                }
+                for (r, acc_r) in acc.iter_mut().enumerate() {
+                    let av = _mm256_broadcast_ss(&*raw.a.add((i + r) * raw.ai + p * raw.ap));
+                    for v in 0..V {
+                        acc_r[v] = _mm256_fmadd_ps(av, bv[v], acc_r[v]);
+                    }
+                }
+            }
+            for (r, acc_r) in acc.iter().enumerate() {
+                let out = raw.c.add((i + r) * raw.ldc + j);
+                for (v, &sum) in acc_r.iter().enumerate() {
+                    let dst = out.add(8 * v);
+                    if edge(v) {
+                        let val = if raw.add {
+                            _mm256_add_ps(_mm256_maskload_ps(dst, last), sum)
+                        } else {
+                            sum
+                        };
+                        _mm256_maskstore_ps(dst, last, val);
+                    } else {
+                        let val = if raw.add {
+                            _mm256_add_ps(_mm256_loadu_ps(dst), sum)
+                        } else {
+                            sum
+                        };
+                        _mm256_storeu_ps(dst, val);
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The kernel is process-wide: the tests that switch it take turns.
+    static SWITCHING: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
     fn naive(a: &[f32], b: &[f32], m: usize, k: usize, n: usize) -> Vec<f32> {
         let mut c = vec![0.0; m * n];
@@ -447,9 +594,10 @@ mod tests {
 
     #[test]
     fn the_three_products_match_a_naive_loop() {
-        // Both kernels (the second falls back to the gemm crate on a CPU without AVX-512),
-        // on shapes with row and column tails.
-        for kernel in [Kernel::GemmCrate, Kernel::Avx512] {
+        // Every kernel (one the CPU lacks falls back to the gemm crate), on shapes with row
+        // and column tails.
+        let _turn = SWITCHING.lock().unwrap_or_else(|e| e.into_inner());
+        for kernel in [Kernel::GemmCrate, Kernel::Avx512, Kernel::Avx2] {
             set_kernel(kernel);
             for (m, k, n) in [(7, 5, 3), (9, 37, 70), (4, 64, 64), (1, 1, 17)] {
                 products_match(m, k, n);
@@ -493,6 +641,78 @@ mod tests {
         );
         for (g, w) in c.iter().zip(&want) {
             assert!((g - (w + 1.0)).abs() < 1e-4);
+        }
+    }
+
+    /// The hand-written kernels give exactly the bits of summing `a(i, p) · b(p, j)` over `p`
+    /// in order with one fused multiply-add each, from zero (then adding to `dst` when
+    /// accumulating): so AVX2 and AVX-512 agree bit for bit, and a row does not depend on
+    /// how many rows come with it.
+    #[test]
+    fn hand_written_kernels_sum_in_order_with_fused_multiply_adds() {
+        let _turn = SWITCHING.lock().unwrap_or_else(|e| e.into_inner());
+        let (m, k, n) = (11, 37, 70);
+        let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let at = transpose(&a, m, k);
+        let bt = transpose(&b, k, n);
+        let start: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.07).sin()).collect();
+        let fma = |i: usize, j: usize| {
+            (0..k).fold(0.0f32, |acc, p| a[i * k + p].mul_add(b[p * n + j], acc))
+        };
+        let tested: Vec<Kernel> = [Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .filter(|k| k.supported())
+            .collect();
+        for &kern in &tested {
+            set_kernel(kern);
+            for add in [false, true] {
+                let acc = if add {
+                    Accumulate::Add
+                } else {
+                    Accumulate::Overwrite
+                };
+                let want: Vec<f32> = (0..m * n)
+                    .map(|e| {
+                        let s = fma(e / n, e % n);
+                        if add {
+                            start[e] + s
+                        } else {
+                            s
+                        }
+                    })
+                    .collect();
+                let mut c = start.clone();
+                matmul(
+                    MatMut::new(&mut c, m, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&b, k, n),
+                    acc,
+                );
+                assert_eq!(c, want, "{kern:?} a·b, add {add}");
+                let mut c = start.clone();
+                matmul_tn(
+                    MatMut::new(&mut c, m, n),
+                    MatRef::new(&at, k, m),
+                    MatRef::new(&b, k, n),
+                    acc,
+                );
+                assert_eq!(c, want, "{kern:?} aᵀ·b, add {add}");
+                let mut c = start.clone();
+                matmul_nt(
+                    MatMut::new(&mut c, m, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&bt, n, k),
+                    acc,
+                );
+                assert_eq!(c, want, "{kern:?} a·bᵀ, add {add}");
+            }
+        }
+        set_kernel(Kernel::best());
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            assert!(!tested.is_empty(), "this CPU runs the AVX2 kernel");
         }
     }
 
