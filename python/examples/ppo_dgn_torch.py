@@ -88,6 +88,7 @@ class DGN(nn.Module):
         with torch.no_grad():  # a near-constant initial policy: small heads, unlink rarely
             self.layers[-1].weight[:6] *= 0.1
             self.layers[-1].bias[:6] = torch.tensor([0.0, 0.0, 0.0, 0.0, -3.0, 0.0])
+            self.layers[-1].bias[6:] = 0.0  # messages start unbiased, as limbs' DGN does
         self.log_std = nn.Parameter(torch.full((3,), -0.5))
         self.m = message_dim
 
@@ -237,11 +238,12 @@ def main():
             global_step += E
             r = info["rewards"].astype(np.float64)
             ended = term | trunc
-            # Reward scaling: divide by the running std of the discounted per-limb return.
+            # Reward scaling: divide by the running std of the discounted per-limb return
+            # (clipped at 10, as limbs' trainer and baselines' VecNormalize do).
             ret_acc = ret_acc * args.gamma + r
             ret_rms.update(ret_acc.reshape(-1))
             ret_acc[ended] = 0.0
-            r = r / np.sqrt(ret_rms.var + 1e-8)
+            r = np.clip(r / np.sqrt(ret_rms.var + 1e-8), -10.0, 10.0)
             # Time limits bootstrap from the value of the final observation.
             if trunc.any():
                 fin = info["final_obs"]
