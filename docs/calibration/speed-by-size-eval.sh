@@ -2,7 +2,7 @@
 # Evaluates every run of the speed-by-size sweep (docs/calibration/speed-by-size.toml):
 # 20 deterministic episodes of 1200 steps (24 s) on the locomotion track with the run's own
 # overrides, and prints one CSV row per run: variant, its value (t: torque limit in N·m, a:
-# angular-speed cap in rad/s, f: world.friction x 10), limb count, distance (limb lengths) mean and std,
+# angular-speed cap in rad/s, f: world.friction x 10, r: limb.radius in cm), limb count, distance (limb lengths) mean and std,
 # speed (limb lengths per second), mean assembly size.
 #   docs/calibration/speed-by-size-eval.sh target/release/limbs <sweep out dir>
 set -euo pipefail
@@ -14,7 +14,7 @@ for dir in "$OUT"/*/locomotion/monolithic-fixed/seed*; do
   mean=$(sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\1/' <<<"$line")
   std=$(sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\2/' <<<"$line")
   size=$(sed -E 's/.*mean assembly size ([0-9.]+).*/\1/' <<<"$line")
-  t=$(sed -E "s/^[taf]([0-9]+)-k([0-9]+)$/\1/" <<<"$variant"); k=$(sed -E "s/^[taf]([0-9]+)-k([0-9]+)$/\2/" <<<"$variant")
+  t=$(sed -E "s/^[tafr]([0-9]+)-k([0-9]+)$/\1/" <<<"$variant"); k=$(sed -E "s/^[tafr]([0-9]+)-k([0-9]+)$/\2/" <<<"$variant")
   speed=$(python3 -c "print(round($mean / 24.0, 3))")
   echo "$variant,$t,$k,$mean,$std,$speed,$size"
 done
