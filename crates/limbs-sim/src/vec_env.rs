@@ -289,47 +289,8 @@ impl VecEnv {
                     .map(|(env, (acts, (out, pending)))| step_slot(env, acts, out, pending))
                     .collect()
             }),
-            // From outside (a Python loop, `limbs bench`): the caller steps a share itself.
-            Some(pool) => {
-                let threads = pool.current_num_threads();
-                let helpers = self.helpers.get_or_insert_with(|| {
-                    Arc::new(
-                        rayon::ThreadPoolBuilder::new()
-                            .num_threads(threads - 1)
-                            .build()
-                            .expect("thread pool"),
-                    )
-                });
-                let mut results: Vec<SimResult<()>> =
-                    (0..self.envs.len()).map(|_| Ok(())).collect();
-                let per = self.envs.len().div_ceil(threads);
-                let shares = self
-                    .envs
-                    .chunks_mut(per)
-                    .zip(actions.chunks(per * n))
-                    .zip(self.outcomes.chunks_mut(per))
-                    .zip(self.pending_reset.chunks_mut(per))
-                    .zip(results.chunks_mut(per))
-                    .map(|((((envs, actions), outcomes), pending), results)| Share {
-                        envs,
-                        actions,
-                        outcomes,
-                        pending,
-                        results,
-                    });
-                step_beside(helpers, shares, n);
-                results
-            }
-            None => self
-                .envs
-                .iter_mut()
-                .zip(
-                    actions
-                        .chunks(n)
-                        .zip(self.outcomes.iter_mut().zip(self.pending_reset.iter_mut())),
-                )
-                .map(|(env, (acts, (out, pending)))| step_slot(env, acts, out, pending))
-                .collect(),
+            // From outside (a Python loop, `limbs bench`), or with one thread.
+            _ => self.step_in_shares(actions),
         };
         for (k, r) in results.into_iter().enumerate() {
             r.map_err(|e| match e {
@@ -368,8 +329,9 @@ impl VecEnv {
         Ok(())
     }
 
-    /// Keeps all but one of the pool's threads spinning until step `begun + 1` begins or
-    /// `linger` passes ([`Self::with_linger`]).
+    /// Keeps the threads that will step the next batch beside the caller (or, inside the
+    /// pool, all but the caller's) spinning until step `begun + 1` begins or `linger` passes
+    /// ([`Self::with_linger`]).
     fn linger_after(&self, begun: u64) {
         if self.linger.is_zero() {
             return;
@@ -386,6 +348,47 @@ impl VecEnv {
                 spin_while(|| steps_begun.load(Ordering::Acquire) == begun, linger);
             });
         }
+    }
+
+    /// Steps the batch from a thread outside its pool: the caller steps the first of
+    /// `threads` contiguous shares and the helper threads the others (with one thread, the
+    /// caller steps it all). Returns each environment's result.
+    fn step_in_shares(&mut self, actions: &[LimbAction]) -> Vec<SimResult<()>> {
+        let n = self.num_limbs;
+        let threads = self.pool.as_ref().map_or(1, |p| p.current_num_threads());
+        let helpers = (threads > 1).then(|| {
+            self.helpers
+                .get_or_insert_with(|| {
+                    Arc::new(
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads - 1)
+                            .build()
+                            .expect("thread pool"),
+                    )
+                })
+                .clone()
+        });
+        let mut results: Vec<SimResult<()>> = (0..self.envs.len()).map(|_| Ok(())).collect();
+        let per = self.envs.len().div_ceil(threads);
+        let shares = self
+            .envs
+            .chunks_mut(per)
+            .zip(actions.chunks(per * n))
+            .zip(self.outcomes.chunks_mut(per))
+            .zip(self.pending_reset.chunks_mut(per))
+            .zip(results.chunks_mut(per))
+            .map(|((((envs, actions), outcomes), pending), results)| Share {
+                envs,
+                actions,
+                outcomes,
+                pending,
+                results,
+            });
+        match helpers {
+            Some(helpers) => step_beside(&helpers, shares, n),
+            None => shares.for_each(|share| share.run(n)),
+        }
+        results
     }
 
     fn gather(&mut self) {
