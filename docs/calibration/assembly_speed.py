@@ -13,14 +13,11 @@ so far and marked).
 """
 
 import argparse
-import gzip
-import json
-import os
-import subprocess
-import tempfile
 from collections import defaultdict
 
 import numpy as np
+
+from recordings import recorded_episodes
 
 
 def sizes(parents):
@@ -47,32 +44,27 @@ def main():
     a = ap.parse_args()
     speed_by_size = defaultdict(list)
     lifetimes, open_at_end = [], 0
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(a.episodes):
-            out = os.path.join(tmp, f"ep{k}.json.gz")
-            subprocess.run([a.limbs_bin, "record", "--model", a.model, "--seed", str(1000 + k),
-                            "--steps", str(a.steps), "--out", out], check=True, capture_output=True)
-            d = json.load(gzip.open(out))
-            fr, dt, L = d["frames"], d["dt"], d["limb"]["length"]
-            par = [[l["parent"] for l in f["limbs"]] for f in fr]
-            n = len(par[0])
-            for t in range(1, len(fr)):
-                s = sizes(par[t - 1])
-                for i in range(n):
-                    speed_by_size[s[i]].append(fr[t]["limbs"][i]["reward"] / dt / L)
-            start = [None] * n
-            for t in range(1, len(fr)):
-                for i in range(n):
-                    if par[t - 1][i] is None and par[t][i] is not None:
-                        start[i] = t
-                    elif par[t - 1][i] is not None and par[t][i] is None and start[i] is not None:
-                        lifetimes.append(t - start[i])
-                        start[i] = None
+    for k, d in recorded_episodes(a.limbs_bin, ["--model", a.model], a.episodes, a.steps):
+        fr, dt, L = d["frames"], d["dt"], d["limb"]["length"]
+        par = [[l["parent"] for l in f["limbs"]] for f in fr]
+        n = len(par[0])
+        for t in range(1, len(fr)):
+            s = sizes(par[t - 1])
             for i in range(n):
-                if start[i] is not None:
-                    lifetimes.append(len(fr) - start[i])
-                    open_at_end += 1
-            print(f"episode {k}: normalised score {d['summary']['normalized_score']:.2f}")
+                speed_by_size[s[i]].append(fr[t]["limbs"][i]["reward"] / dt / L)
+        start = [None] * n
+        for t in range(1, len(fr)):
+            for i in range(n):
+                if par[t - 1][i] is None and par[t][i] is not None:
+                    start[i] = t
+                elif par[t - 1][i] is not None and par[t][i] is None and start[i] is not None:
+                    lifetimes.append(t - start[i])
+                    start[i] = None
+        for i in range(n):
+            if start[i] is not None:
+                lifetimes.append(len(fr) - start[i])
+                open_at_end += 1
+        print(f"episode {k}: normalised score {d['summary']['normalized_score']:.2f}")
     total = sum(len(v) for v in speed_by_size.values())
     print("| assembly size | share of limb-steps | mean speed (limb lengths/s) |")
     print("|---|---|---|")

@@ -13,13 +13,10 @@ neither links nor unlinks. Prints per-episode counts of links and unlinks and th
 """
 
 import argparse
-import gzip
-import json
-import os
-import subprocess
-import tempfile
 
 import numpy as np
+
+from recordings import capsule_segment, recorded_episodes
 
 
 def seg_dist(p1, q1, p2, q2):
@@ -46,53 +43,47 @@ def main():
     a = ap.parse_args()
     overlaps, before, after, frames_inside = [], [], [], []
     control = []  # the same speed gain for limbs with no link or unlink from t-2 to t+5
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(a.episodes):
-            out = os.path.join(tmp, f"ep{k}.json.gz")
-            subprocess.run([a.limbs_bin, "record", "--model", a.model, "--seed", str(1000 + k),
-                            "--steps", str(a.steps), "--out", out], check=True, capture_output=True)
-            d = json.load(gzip.open(out))
-            r, dt, fr = d["limb"]["radius"], d["dt"], d["frames"]
-            L = d["limb"]["length"]
-            # The segment of a capsule: its tips moved in by the radius.
-            def seg(f, i):
-                pe, ce = np.array(f["limbs"][i]["parent_end"]), np.array(f["limbs"][i]["child_end"])
-                u = (pe - ce) / np.linalg.norm(pe - ce)
-                return ce + u * r, pe - u * r
-            pos = np.array([[l["position"] for l in f["limbs"]] for f in fr])
-            par = [[l["parent"] for l in f["limbs"]] for f in fr]
-            links = unlinks = 0
-            for t in range(1, len(fr)):
-                for i in range(len(par[t])):
-                    if par[t - 1][i] is None and par[t][i] is not None:
-                        links += 1
-                    if par[t - 1][i] is not None and par[t][i] is None:
-                        unlinks += 1
-                        p = par[t - 1][i]
-                        others = [p] + [j for j, q in enumerate(par[t - 1]) if q == p and j != i]
-                        end = min(t + 10, len(fr) - 1)
-                        deepest, inside = 0.0, 0
-                        for u in range(t, end + 1):
-                            a1, b1 = seg(fr[u], i)
-                            pen = max(2 * r - seg_dist(a1, b1, *seg(fr[u], j)) for j in others)
-                            deepest = max(deepest, pen)
-                            inside += pen > 0.01
-                        overlaps.append(deepest)
-                        frames_inside.append(inside)
-                        if t >= 2 and t + 5 < len(fr):
-                            before.append(np.linalg.norm(pos[t - 1, i] - pos[t - 2, i]) / dt)
-                            after.append(max(np.linalg.norm(pos[u, i] - pos[u - 1, i]) / dt
-                                             for u in range(t + 1, t + 6)))
-            changed = np.array([[par[t][i] != par[t - 1][i] for i in range(len(par[t]))]
-                                for t in range(1, len(fr))])  # row t-1: frame t changed
-            for t in range(3, len(fr) - 6, 7):
-                for i in range(len(par[t])):
-                    if not changed[t - 3:t + 5, i].any():
-                        v0 = np.linalg.norm(pos[t - 1, i] - pos[t - 2, i]) / dt
-                        v1 = max(np.linalg.norm(pos[u, i] - pos[u - 1, i]) / dt for u in range(t + 1, t + 6))
-                        control.append(v1 - v0)
-            print(f"episode {k}: {links} links, {unlinks} unlinks in {len(fr) - 1} steps; "
-                  f"normalised score {d['summary']['normalized_score']:.2f}; limb length {L} m")
+    for k, d in recorded_episodes(a.limbs_bin, ["--model", a.model], a.episodes, a.steps):
+        r, dt, fr = d["limb"]["radius"], d["dt"], d["frames"]
+        L = d["limb"]["length"]
+
+        def seg(f, i):
+            return capsule_segment(f["limbs"][i], r)
+
+        pos = np.array([[l["position"] for l in f["limbs"]] for f in fr])
+        par = [[l["parent"] for l in f["limbs"]] for f in fr]
+        links = unlinks = 0
+        for t in range(1, len(fr)):
+            for i in range(len(par[t])):
+                if par[t - 1][i] is None and par[t][i] is not None:
+                    links += 1
+                if par[t - 1][i] is not None and par[t][i] is None:
+                    unlinks += 1
+                    p = par[t - 1][i]
+                    others = [p] + [j for j, q in enumerate(par[t - 1]) if q == p and j != i]
+                    end = min(t + 10, len(fr) - 1)
+                    deepest, inside = 0.0, 0
+                    for u in range(t, end + 1):
+                        a1, b1 = seg(fr[u], i)
+                        pen = max(2 * r - seg_dist(a1, b1, *seg(fr[u], j)) for j in others)
+                        deepest = max(deepest, pen)
+                        inside += pen > 0.01
+                    overlaps.append(deepest)
+                    frames_inside.append(inside)
+                    if t >= 2 and t + 5 < len(fr):
+                        before.append(np.linalg.norm(pos[t - 1, i] - pos[t - 2, i]) / dt)
+                        after.append(max(np.linalg.norm(pos[u, i] - pos[u - 1, i]) / dt
+                                         for u in range(t + 1, t + 6)))
+        changed = np.array([[par[t][i] != par[t - 1][i] for i in range(len(par[t]))]
+                            for t in range(1, len(fr))])  # row t-1: frame t changed
+        for t in range(3, len(fr) - 6, 7):
+            for i in range(len(par[t])):
+                if not changed[t - 3:t + 5, i].any():
+                    v0 = np.linalg.norm(pos[t - 1, i] - pos[t - 2, i]) / dt
+                    v1 = max(np.linalg.norm(pos[u, i] - pos[u - 1, i]) / dt for u in range(t + 1, t + 6))
+                    control.append(v1 - v0)
+        print(f"episode {k}: {links} links, {unlinks} unlinks in {len(fr) - 1} steps; "
+              f"normalised score {d['summary']['normalized_score']:.2f}; limb length {L} m")
     q = lambda v: " / ".join(f"{x:.3f}" for x in np.percentile(v, [50, 90, 99])) + f" / max {np.max(v):.3f}"
     print(f"unlinks: {len(overlaps)}")
     print(f"deepest overlap with the former parent or siblings in the 10 frames after (m), p50 / p90 / p99: {q(overlaps)}")

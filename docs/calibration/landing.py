@@ -23,13 +23,10 @@ speeds is the rebound. Prints the distributions (m, m/s).
 """
 
 import argparse
-import gzip
-import json
-import os
-import subprocess
-import tempfile
 
 import numpy as np
+
+from recordings import capsule_segment, recorded_episodes
 
 
 def ground_top(terrain, x, y):
@@ -56,44 +53,34 @@ def main():
     ap.add_argument("--steps", type=int, default=1200)
     a = ap.parse_args()
     depths, landings = [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(a.episodes):
-            out = os.path.join(tmp, f"ep{k}.json.gz")
-            cmd = [a.limbs_bin, "record", "--seed", str(1000 + k), "--steps", str(a.steps), "--out", out]
-            cmd += ["--model", a.model] if a.model else ["--policy", a.policy]
-            if a.scenario:
-                cmd += ["--scenario", a.scenario]
-            for o in a.set:
-                cmd += ["--set", o]
-            subprocess.run(cmd, check=True, capture_output=True)
-            d = json.load(gzip.open(out))
-            r, dt, fr, terr = d["limb"]["radius"], d["dt"], d["frames"], d["terrain"]
-            n = len(fr[0]["limbs"])
-            # depth[t][i] and the height of the lowest sampled point above its ground.
-            depth = np.zeros((len(fr), n))
-            low_z = np.zeros((len(fr), n))
-            for t, f in enumerate(fr):
-                for i, l in enumerate(f["limbs"]):
-                    pe, ce = np.array(l["parent_end"]), np.array(l["child_end"])
-                    u = (pe - ce) / np.linalg.norm(pe - ce)
-                    a0, b0 = ce + u * r, pe - u * r
-                    gaps = [p[2] - ground_top(terr, p[0], p[1])
-                            for p in (a0 + (b0 - a0) * s for s in np.linspace(0, 1, 9))]
-                    gap = min(gaps)
-                    low_z[t, i] = gap
-                    depth[t, i] = max(0.0, r - gap)
-            com_z = np.array([[l["position"][2] for l in f["limbs"]] for f in fr])
-            touching = depth > 0
-            depths.extend(depth[touching].tolist())
-            for t in range(1, len(fr) - 3):
-                for i in range(n):
-                    fall = (low_z[t - 1, i] - low_z[t, i]) / dt
-                    if touching[t, i] and not touching[t - 1, i] and fall >= 3.0:
-                        down = (com_z[t - 1, i] - com_z[t, i]) / dt
-                        up = max((com_z[u + 1, i] - com_z[u, i]) / dt for u in range(t, t + 3))
-                        landings.append((fall, depth[t, i], depth[t:t + 4, i].max(), down, up))
-            print(f"episode {k}: {touching.sum()} touching limb-frames of {touching.size}; "
-                  f"normalised score {d['summary']['normalized_score']:.2f}")
+    source = ["--model", a.model] if a.model else ["--policy", a.policy]
+    extra = (["--scenario", a.scenario] if a.scenario else []) + [x for o in a.set for x in ("--set", o)]
+    for k, d in recorded_episodes(a.limbs_bin, source, a.episodes, a.steps, extra):
+        r, dt, fr, terr = d["limb"]["radius"], d["dt"], d["frames"], d["terrain"]
+        n = len(fr[0]["limbs"])
+        # depth[t][i] and the height of the lowest sampled point above its ground.
+        depth = np.zeros((len(fr), n))
+        low_z = np.zeros((len(fr), n))
+        for t, f in enumerate(fr):
+            for i, l in enumerate(f["limbs"]):
+                a0, b0 = capsule_segment(l, r)
+                gaps = [p[2] - ground_top(terr, p[0], p[1])
+                        for p in (a0 + (b0 - a0) * s for s in np.linspace(0, 1, 9))]
+                gap = min(gaps)
+                low_z[t, i] = gap
+                depth[t, i] = max(0.0, r - gap)
+        com_z = np.array([[l["position"][2] for l in f["limbs"]] for f in fr])
+        touching = depth > 0
+        depths.extend(depth[touching].tolist())
+        for t in range(1, len(fr) - 3):
+            for i in range(n):
+                fall = (low_z[t - 1, i] - low_z[t, i]) / dt
+                if touching[t, i] and not touching[t - 1, i] and fall >= 3.0:
+                    down = (com_z[t - 1, i] - com_z[t, i]) / dt
+                    up = max((com_z[u + 1, i] - com_z[u, i]) / dt for u in range(t, t + 3))
+                    landings.append((fall, depth[t, i], depth[t:t + 4, i].max(), down, up))
+        print(f"episode {k}: {touching.sum()} touching limb-frames of {touching.size}; "
+              f"normalised score {d['summary']['normalized_score']:.2f}")
     q = lambda v: " / ".join(f"{x:.3f}" for x in np.percentile(v, [50, 90, 99])) + f" / max {np.max(v):.3f}"
     print(f"radius {r} m; depth below the top face of touching limb-frames ({len(depths)}), "
           f"p50 / p90 / p99: {q(depths)}")
