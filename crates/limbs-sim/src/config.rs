@@ -259,6 +259,13 @@ pub struct EpisodeConfig {
     pub spawn_spacing: f32,
     /// Gap in metres between the ground and a spawned limb's lowest point. Default 0.02.
     pub spawn_clearance: f32,
+    /// Probability, drawn at each reset of a `dynamic` episode, that it starts as one straight
+    /// linked chain lying on the ground (the `chain` layout: limb k+1's child end docked on
+    /// limb k's parent end) whose limbs may then unlink and relink as usual. Default 0 (the
+    /// paper: limbs start apart; no draw is made, so streams are those of a config without
+    /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study (issue 13);
+    /// ignored by `chain`, which always starts linked.
+    pub start_as_chain: f32,
 }
 
 impl Default for EpisodeConfig {
@@ -269,6 +276,7 @@ impl Default for EpisodeConfig {
             morphology: Morphology::Dynamic,
             spawn_spacing: 1.5,
             spawn_clearance: 0.02,
+            start_as_chain: 0.0,
         }
     }
 }
@@ -432,6 +440,12 @@ impl EnvConfig {
         )?;
         positive_at_most("episode.spawn_spacing", e.spawn_spacing, 100.0, "m")?;
         non_negative_at_most("episode.spawn_clearance", e.spawn_clearance, 100.0, "m")?;
+        non_negative_at_most(
+            "episode.start_as_chain",
+            e.start_as_chain,
+            1.0,
+            "(a probability)",
+        )?;
         Ok(())
     }
 

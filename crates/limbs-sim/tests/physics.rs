@@ -770,3 +770,55 @@ fn replaying_an_episode_rebuilds_the_arena_exactly() {
     }
     assert_eq!(bits(a.observations()), bits(b.observations()));
 }
+
+#[test]
+fn start_as_chain_starts_dynamic_episodes_linked_and_lets_them_unlink() {
+    let mut cfg = flat(4);
+    cfg.episode.start_as_chain = 1.0;
+    let mut env = Env::new(cfg.clone(), 3).unwrap();
+    for k in 1..4 {
+        assert_eq!(env.graph().parent(k), Some(k - 1), "limb {k} starts docked");
+    }
+    // The chain holds (locked ball joints: each child end at its parent's parent end) ...
+    for _ in 0..20 {
+        env.step(&idle(4)).unwrap();
+    }
+    for k in 1..4 {
+        let s = env.limb_states();
+        let gap = dist(s[k].child_end, s[k - 1].parent_end);
+        assert!(
+            gap < 0.02,
+            "limb {k}'s child end is {gap} m from its parent's parent end"
+        );
+    }
+    // ... and, the body being dynamic, a limb may leave it.
+    let mut a = idle(4);
+    a[2].unlink = true;
+    env.step(&a).unwrap();
+    assert_eq!(env.graph().parent(2), None);
+    assert_eq!(env.graph().parent(3), Some(2));
+
+    // A probability of one half: both starts occur, in the same order for the same seed.
+    cfg.episode.start_as_chain = 0.5;
+    let starts = |seed| {
+        let mut env = Env::new(cfg.clone(), seed).unwrap();
+        (0..40)
+            .map(|_| {
+                env.reset(None);
+                env.graph().parent(1).is_some()
+            })
+            .collect::<Vec<bool>>()
+    };
+    let first = starts(7);
+    assert_eq!(first, starts(7));
+    let linked = first.iter().filter(|&&b| b).count();
+    assert!(
+        (8..=32).contains(&linked),
+        "{linked} of 40 episodes started linked"
+    );
+
+    // Out of range: an error naming the field.
+    cfg.episode.start_as_chain = 1.5;
+    let err = Env::new(cfg, 0).err().expect("rejected").to_string();
+    assert!(err.contains("episode.start_as_chain"), "{err}");
+}

@@ -183,13 +183,20 @@ impl Env {
         self.applied_gusts.iter_mut().for_each(|g| *g = None);
         self.bodies.clear();
         self.colliders.clear();
-        let placements = self.spawn_placements();
+        let as_chain = match self.cfg.episode.morphology {
+            Morphology::Chain => true,
+            Morphology::Dynamic => {
+                let p = self.cfg.episode.start_as_chain;
+                p > 0.0 && self.rng.random::<f32>() < p
+            }
+        };
+        let placements = self.spawn_placements(as_chain);
         for (i, (p, q)) in placements.into_iter().enumerate() {
             let (body, collider) = physics::insert_limb(&mut self.world, &self.cfg, i, p, q);
             self.bodies.push(body);
             self.colliders.push(collider);
         }
-        if self.cfg.episode.morphology == Morphology::Chain {
+        if as_chain {
             let half = 0.5 * self.cfg.limb.length;
             for k in 1..n {
                 let dock = physics::create_dock(

@@ -1,13 +1,14 @@
-//! The reset's limb poses: scattered for `dynamic`, one straight chain for `chain`.
+//! The reset's limb poses: scattered for `dynamic`, one straight chain for `chain` (and for a
+//! `dynamic` episode that starts as a chain, `episode.start_as_chain`).
 
 use super::*;
 
 impl Env {
     /// Spawn poses: random positions in the spawn square (side `spawn_spacing·sqrt(N)`,
     /// clipped to the terrain's spawn band), random headings, lying horizontally just above
-    /// the ground, no two capsules closer than `2·radius + 0.05` m. For `chain`, one straight
-    /// line of limbs through the spawn centre with a random heading.
-    pub(super) fn spawn_placements(&mut self) -> Vec<(Vector, Rotation)> {
+    /// the ground, no two capsules closer than `2·radius + 0.05` m. With `as_chain`, one
+    /// straight line of limbs through the spawn centre with a random heading.
+    pub(super) fn spawn_placements(&mut self, as_chain: bool) -> Vec<(Vector, Rotation)> {
         let n = self.cfg.episode.num_limbs;
         let l = self.cfg.limb.clone();
         let e = &self.cfg.episode;
@@ -23,7 +24,7 @@ impl Env {
                 })
                 .fold(f32::MIN, f32::max)
         };
-        if e.morphology == Morphology::Chain {
+        if as_chain {
             let yaw = self.rng.random::<f32>() * std::f32::consts::TAU;
             let d = [yaw.cos(), yaw.sin(), 0.0];
             let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
