@@ -266,6 +266,13 @@ pub struct EpisodeConfig {
     /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study (issue 13);
     /// ignored by `chain`, which always starts linked.
     pub start_as_chain: f32,
+    /// Limbs per chain when an episode starts linked (`chain`, or `start_as_chain`): 0, the
+    /// default, links all limbs into one chain through the spawn centre (the paper's fixed
+    /// body); k ≥ 1 links consecutive groups of k limbs (limbs 0..k, k..2k, ...; the last
+    /// group shorter when k does not divide `num_limbs`) into separate chains scattered over
+    /// the spawn square like single limbs, so that several fixed bodies share one arena (1:
+    /// every limb alone). Valid: 0..=256.
+    pub chain_length: usize,
 }
 
 impl Default for EpisodeConfig {
@@ -277,6 +284,7 @@ impl Default for EpisodeConfig {
             spawn_spacing: 1.5,
             spawn_clearance: 0.02,
             start_as_chain: 0.0,
+            chain_length: 0,
         }
     }
 }
@@ -445,6 +453,12 @@ impl EnvConfig {
             e.start_as_chain,
             1.0,
             "(a probability)",
+        )?;
+        check(
+            e.chain_length <= 256,
+            "episode.chain_length",
+            e.chain_length,
+            "an integer in 0..=256 (0: one chain of all limbs)",
         )?;
         Ok(())
     }

@@ -822,3 +822,58 @@ fn start_as_chain_starts_dynamic_episodes_linked_and_lets_them_unlink() {
     let err = Env::new(cfg, 0).err().expect("rejected").to_string();
     assert!(err.contains("episode.start_as_chain"), "{err}");
 }
+
+#[test]
+fn chain_length_puts_several_fixed_chains_in_one_arena() {
+    let mut cfg = flat(7);
+    cfg.episode.morphology = Morphology::Chain;
+    cfg.episode.chain_length = 3;
+    let mut env = Env::new(cfg.clone(), 5).unwrap();
+    let parents: Vec<Option<usize>> = (0..7).map(|i| env.graph().parent(i)).collect();
+    assert_eq!(
+        parents,
+        [None, Some(0), Some(1), None, Some(3), Some(4), None],
+        "chains 0-2 and 3-5, limb 6 alone (the last group shorter)"
+    );
+    // Each chain lies straight, child ends on parent ends, and the chains do not touch.
+    for _ in 0..10 {
+        env.step(&idle(7)).unwrap();
+    }
+    let s = env.limb_states();
+    for (child, parent) in [(1, 0), (2, 1), (4, 3), (5, 4)] {
+        let gap = dist(s[child].child_end, s[parent].parent_end);
+        assert!(
+            gap < 0.02,
+            "limb {child}'s child end is {gap} m from limb {parent}'s parent end"
+        );
+    }
+    let half = cfg.limb.half_segment();
+    let chains = [[0, 1, 2].as_slice(), &[3, 4, 5], &[6]];
+    for (a, ca) in chains.iter().enumerate() {
+        for cb in &chains[a + 1..] {
+            for &i in ca.iter() {
+                for &j in cb.iter() {
+                    let (pi, qi) = s[i].segment(half);
+                    let (pj, qj) = s[j].segment(half);
+                    let gap = limbs_sim::limb::segment_segment_distance(pi, qi, pj, qj);
+                    assert!(
+                        gap > 2.0 * cfg.limb.radius,
+                        "limbs {i} and {j} of two chains touch"
+                    );
+                }
+            }
+        }
+    }
+    // Fixed bodies: a link request changes nothing.
+    env.step(&link_request(7, 6)).unwrap();
+    assert_eq!(env.graph().parent(0), None);
+    assert_eq!(env.graph().parent(3), None);
+
+    // 0, the default, is one chain of all limbs; out of range is an error naming the field.
+    cfg.episode.chain_length = 0;
+    let env = Env::new(cfg.clone(), 5).unwrap();
+    assert!((1..7).all(|i| env.graph().parent(i) == Some(i - 1)));
+    cfg.episode.chain_length = 300;
+    let err = Env::new(cfg, 0).err().expect("rejected").to_string();
+    assert!(err.contains("episode.chain_length"), "{err}");
+}

@@ -198,7 +198,8 @@ impl Env {
         }
         if as_chain {
             let half = 0.5 * self.cfg.limb.length;
-            for k in 1..n {
+            let per_chain = self.cfg.episode.chain_length;
+            for k in (1..n).filter(|k| per_chain == 0 || k % per_chain != 0) {
                 let dock = physics::create_dock(
                     &mut self.world,
                     self.bodies[k - 1],

@@ -7,14 +7,15 @@ impl Env {
     /// Spawn poses: random positions in the spawn square (side `spawn_spacing·sqrt(N)`,
     /// clipped to the terrain's spawn band), random headings, lying horizontally just above
     /// the ground, no two capsules closer than `2·radius + 0.05` m. With `as_chain`, one
-    /// straight line of limbs through the spawn centre with a random heading.
+    /// straight line of limbs through the spawn centre with a random heading; or, with
+    /// `episode.chain_length` k below the limb count, chains of k limbs scattered as the
+    /// single limbs are (each as one rod, limbs in index order along it).
     pub(super) fn spawn_placements(&mut self, as_chain: bool) -> Vec<(Vector, Rotation)> {
         let n = self.cfg.episode.num_limbs;
         let l = self.cfg.limb.clone();
         let e = &self.cfg.episode;
         let half = 0.5 * l.length;
         let centre_x = self.cfg.terrain.spawn_x;
-        let band = (self.cfg.terrain.spawn_half_width() - half).max(0.0);
         let lift = l.radius + e.spawn_clearance;
         let ground_under = |t: &Terrain, c: [f32; 3], d: [f32; 3]| -> f32 {
             (0..=8)
@@ -24,7 +25,7 @@ impl Env {
                 })
                 .fold(f32::MIN, f32::max)
         };
-        if as_chain {
+        if as_chain && (e.chain_length == 0 || e.chain_length >= n) {
             let yaw = self.rng.random::<f32>() * std::f32::consts::TAU;
             let d = [yaw.cos(), yaw.sin(), 0.0];
             let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
@@ -45,12 +46,25 @@ impl Env {
                 .map(|c| (Vector::new(c[0], c[1], z), q))
                 .collect();
         }
+        // Scattered bodies: single limbs or, for a chain start with `chain_length` k below
+        // the limb count, straight chains of k limbs (the last one shorter if k does
+        // not divide the count), each placed as one rod of its limbs' total length.
+        let k = if as_chain {
+            e.chain_length.clamp(1, n)
+        } else {
+            1
+        };
+        let bodies: Vec<usize> = (0..n.div_ceil(k)).map(|b| k.min(n - b * k)).collect();
         let mut side = e.spawn_spacing * (n as f32).sqrt();
         let min_gap = 2.0 * l.radius + 0.05;
-        let hs = l.half_segment();
-        let mut placed: Vec<([f32; 3], [f32; 3], [f32; 3])> = Vec::with_capacity(n);
+        let mut placed: Vec<([f32; 3], [f32; 3], [f32; 3])> = Vec::with_capacity(bodies.len());
         let mut tries = 0;
-        while placed.len() < n {
+        while placed.len() < bodies.len() {
+            let limbs = bodies[placed.len()] as f32;
+            // Half the rod's length, and half its inner segment (tips moved in by the radius).
+            let rod_half = limbs * half;
+            let hs = rod_half - l.radius;
+            let band = (self.cfg.terrain.spawn_half_width() - rod_half).max(0.0);
             tries += 1;
             if tries % 500 == 0 {
                 side *= 1.1;
@@ -69,17 +83,26 @@ impl Env {
             }
             placed.push(([x, y, yaw], a, b));
         }
-        placed
-            .into_iter()
-            .map(|([x, y, yaw], _, _)| {
-                let d = [yaw.cos(), yaw.sin(), 0.0];
-                let z = ground_under(&self.terrain, [x, y, 0.0], d) + lift;
-                (
-                    Vector::new(x, y, z),
-                    Rotation::from_rotation_arc(Vector::Z, to_vec(d)),
-                )
-            })
-            .collect()
+        let mut out = Vec::with_capacity(n);
+        for (&limbs, ([x, y, yaw], _, _)) in bodies.iter().zip(placed) {
+            let d = [yaw.cos(), yaw.sin(), 0.0];
+            let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
+            // Limb j of the body sits at s_j along d from the body's centre; the parent of
+            // limb j + 1 is limb j (its parent end, +d, holds the next one's child end).
+            let centres: Vec<[f32; 3]> = (0..limbs)
+                .map(|j| {
+                    let s = (j as f32 + 0.5 - 0.5 * limbs as f32) * l.length;
+                    [x + d[0] * s, y + d[1] * s, 0.0]
+                })
+                .collect();
+            let z = centres
+                .iter()
+                .map(|c| ground_under(&self.terrain, *c, d))
+                .fold(f32::MIN, f32::max)
+                + lift;
+            out.extend(centres.iter().map(|c| (Vector::new(c[0], c[1], z), q)));
+        }
+        out
     }
 
     /// Moves limb `i` to `position` (m, world) with `orientation` (`[x, y, z, w]`, normalised
