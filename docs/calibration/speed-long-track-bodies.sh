@@ -1,18 +1,26 @@
 #!/usr/bin/env bash
-# Issue 13, part 1, section 28: the bodies of section 27 trained on the 100-tile track (to
-# x = 95 m), so that speed pays all episode: six loners sharing the DGN (docking off, as
-# section 23) and the DGN on two fixed triples (`dgn-static`, episode.chain_length=3); one
-# seed, 4M env steps, one thread each, both at once.
-#   docs/calibration/speed-long-track-bodies.sh target/release/limbs OUT_DIR
+# Issue 13, part 1, section 28: bodies trained on the 100-tile track (to x = 95 m), so that speed
+# pays all episode, 4M env steps, one thread each, all at once. BODIES (default: no-links
+# triples): `no-links`, six loners sharing the DGN (docking off, as section 23); `triples`, the
+# DGN on two fixed triples (`dgn-static`, episode.chain_length=3); `docking`, the DGN with
+# docking (as speed-long-track.toml's long-docking variant).
+#   docs/calibration/speed-long-track-bodies.sh target/release/limbs OUT_DIR [SEED [BODIES...]]
 set -euo pipefail
-LIMBS=$(realpath "$1"); OUT=$2
+LIMBS=$(realpath "$1"); OUT=$2; SEED=${3:-0}
+shift $(( $# < 3 ? $# : 3 ))
+BODIES=("${@:-no-links triples}")
+[ ${#BODIES[@]} -eq 1 ] && read -r -a BODIES <<< "${BODIES[0]}"
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
-common=(--seed 0 --set total_steps=4000000 --set env.threads=1 --set eval.every_updates=50
+common=(--seed "$SEED" --set total_steps=4000000 --set env.threads=1 --set eval.every_updates=50
         --set checkpoint_every=100 --runs-dir "$OUT" --quiet)
-"$LIMBS" train --config "$ROOT/configs/locomotion/dgn.toml" --name long-no-links-seed0 "${common[@]}" \
-  --set "env.overrides=['terrain.tiles_x=100', 'limb.magnet_range=0.001', 'limb.link_sensor_range=0.001']" \
-  > "$OUT.no-links.log" 2>&1 &
-"$LIMBS" train --config "$ROOT/configs/locomotion/dgn-static.toml" --name long-triples-seed0 "${common[@]}" \
-  --set "env.overrides=['terrain.tiles_x=100', 'episode.chain_length=3']" \
-  > "$OUT.triples.log" 2>&1 &
+for body in "${BODIES[@]}"; do
+  case $body in
+    no-links) config=dgn; overrides="['terrain.tiles_x=100', 'limb.magnet_range=0.001', 'limb.link_sensor_range=0.001']" ;;
+    triples) config=dgn-static; overrides="['terrain.tiles_x=100', 'episode.chain_length=3']" ;;
+    docking) config=dgn; overrides="['terrain.tiles_x=100']" ;;
+    *) echo "unknown body $body (no-links, triples, docking)" >&2; exit 2 ;;
+  esac
+  "$LIMBS" train --config "$ROOT/configs/locomotion/$config.toml" --name "long-$body-seed$SEED" "${common[@]}" \
+    --set "env.overrides=$overrides" > "$OUT.$body-seed$SEED.log" 2>&1 &
+done
 wait
