@@ -261,7 +261,8 @@ pub struct EpisodeConfig {
     pub spawn_clearance: f32,
     /// Probability, drawn at each reset of a `dynamic` episode, that it starts as one straight
     /// linked chain lying on the ground (the `chain` layout: limb k+1's child end docked on
-    /// limb k's parent end) whose limbs may then unlink and relink as usual. Default 0 (the
+    /// limb k's parent end; several chains with `chain_length`) whose limbs may then unlink
+    /// and relink as usual. Default 0 (the
     /// paper: limbs start apart; no draw is made, so streams are those of a config without
     /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study (issue 13);
     /// ignored by `chain`, which always starts linked.
