@@ -25,26 +25,32 @@ impl Env {
                 })
                 .fold(f32::MIN, f32::max)
         };
+        // A straight body of `limbs` limbs centred at (x, y) along the heading d, lying on the
+        // highest ground under any of its limbs: limb j sits at s_j along d, so the parent
+        // end (+d) of limb j holds the child end of limb j + 1.
+        let lay_out = |t: &Terrain, x: f32, y: f32, d: [f32; 3], limbs: usize| {
+            let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
+            let total = limbs as f32 * l.length;
+            let centres: Vec<[f32; 3]> = (0..limbs)
+                .map(|j| {
+                    let s = -0.5 * total + (j as f32 + 0.5) * l.length;
+                    [x + d[0] * s, y + d[1] * s, 0.0]
+                })
+                .collect();
+            let z = centres
+                .iter()
+                .map(|c| ground_under(t, *c, d))
+                .fold(f32::MIN, f32::max)
+                + lift;
+            centres
+                .into_iter()
+                .map(move |c| (Vector::new(c[0], c[1], z), q))
+        };
         if as_chain && (e.chain_length == 0 || e.chain_length >= n) {
             let yaw = self.rng.random::<f32>() * std::f32::consts::TAU;
             let d = [yaw.cos(), yaw.sin(), 0.0];
-            let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
-            let total = n as f32 * l.length;
-            let mut out = Vec::with_capacity(n);
-            for k in 0..n {
-                let s = -0.5 * total + (k as f32 + 0.5) * l.length;
-                let c = [centre_x + d[0] * s, d[1] * s, 0.0];
-                out.push(c);
-            }
-            let z = out
-                .iter()
-                .map(|c| ground_under(&self.terrain, *c, d))
-                .fold(f32::MIN, f32::max)
-                + lift;
-            return out
-                .into_iter()
-                .map(|c| (Vector::new(c[0], c[1], z), q))
-                .collect();
+            // y = -0: the additive identity, so each limb's y is exactly d[1]·s.
+            return lay_out(&self.terrain, centre_x, -0.0, d, n).collect();
         }
         // Scattered bodies: single limbs or, for a chain start with `chain_length` k below
         // the limb count, straight chains of k limbs (the last one shorter if k does
@@ -86,21 +92,7 @@ impl Env {
         let mut out = Vec::with_capacity(n);
         for (&limbs, ([x, y, yaw], _, _)) in bodies.iter().zip(placed) {
             let d = [yaw.cos(), yaw.sin(), 0.0];
-            let q = Rotation::from_rotation_arc(Vector::Z, to_vec(d));
-            // Limb j of the body sits at s_j along d from the body's centre; the parent of
-            // limb j + 1 is limb j (its parent end, +d, holds the next one's child end).
-            let centres: Vec<[f32; 3]> = (0..limbs)
-                .map(|j| {
-                    let s = (j as f32 + 0.5 - 0.5 * limbs as f32) * l.length;
-                    [x + d[0] * s, y + d[1] * s, 0.0]
-                })
-                .collect();
-            let z = centres
-                .iter()
-                .map(|c| ground_under(&self.terrain, *c, d))
-                .fold(f32::MIN, f32::max)
-                + lift;
-            out.extend(centres.iter().map(|c| (Vector::new(c[0], c[1], z), q)));
+            out.extend(lay_out(&self.terrain, x, y, d, limbs));
         }
         out
     }
