@@ -7,12 +7,11 @@
 # limbs and alone, and the mean assembly size with six.
 #   docs/calibration/alone-eval.sh target/release/limbs RUN_DIR...
 set -euo pipefail
+source "$(dirname "$0")/eval-line.sh"
 LIMBS=$1; shift
 echo "run,six_mean,six_std,alone_mean,alone_std,size_six"
 for d in "$@"; do
   ev() { "$LIMBS" eval --model "$d" --scenario locomotion --deterministic --episodes 20 --steps 1200 --seed 1000 --set terrain.tiles_x=200 "$@" 2>/dev/null | tail -1; }
   a=$(ev); b=$(ev --set episode.num_limbs=1)
-  dist() { sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\1,\2/' <<<"$1"; }
-  size() { sed -E 's/.*mean assembly size ([0-9.]+).*/\1/' <<<"$1"; }
-  echo "$d,$(dist "$a"),$(dist "$b"),$(size "$a")"
+  echo "$d,$(eval_distance "$a"),$(eval_distance "$b"),$(eval_assembly_size "$a")"
 done

@@ -12,12 +12,11 @@ a limb gaining a parent to losing it; docks still held at the end are counted at
 so far and marked).
 """
 
-import argparse
 from collections import defaultdict
 
 import numpy as np
 
-from recordings import recorded_episodes
+from recordings import model_episode_args, recorded_episodes
 
 
 def sizes(parents):
@@ -36,12 +35,7 @@ def sizes(parents):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("limbs_bin")
-    ap.add_argument("model")
-    ap.add_argument("--episodes", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=1200)
-    a = ap.parse_args()
+    a = model_episode_args()
     speed_by_size = defaultdict(list)
     lifetimes, open_at_end = [], 0
     for k, d in recorded_episodes(a.limbs_bin, ["--model", a.model], a.episodes, a.steps):

@@ -12,11 +12,10 @@ after; as a control, the same speed gain over windows (every 7th frame) in which
 neither links nor unlinks. Prints per-episode counts of links and unlinks and the distributions over events.
 """
 
-import argparse
 
 import numpy as np
 
-from recordings import capsule_segment, recorded_episodes
+from recordings import capsule_segment, model_episode_args, recorded_episodes
 
 
 def seg_dist(p1, q1, p2, q2):
@@ -35,12 +34,7 @@ def seg_dist(p1, q1, p2, q2):
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("limbs_bin")
-    ap.add_argument("model")
-    ap.add_argument("--episodes", type=int, default=3)
-    ap.add_argument("--steps", type=int, default=1200)
-    a = ap.parse_args()
+    a = model_episode_args()
     overlaps, before, after, frames_inside = [], [], [], []
     control = []  # the same speed gain for limbs with no link or unlink from t-2 to t+5
     for k, d in recorded_episodes(a.limbs_bin, ["--model", a.model], a.episodes, a.steps):

@@ -6,14 +6,14 @@
 # speed (limb lengths per second), mean assembly size.
 #   docs/calibration/speed-by-size-eval.sh target/release/limbs <sweep out dir>
 set -euo pipefail
+source "$(dirname "$0")/eval-line.sh"
 LIMBS=$1 OUT=$2
 echo "variant,value,limbs,distance_mean,distance_std,speed_limb_lengths_per_s,mean_assembly_size"
 for dir in "$OUT"/*/locomotion/monolithic-fixed/seed*; do
   variant=$(basename "$(dirname "$(dirname "$(dirname "$dir")")")")
   line=$("$LIMBS" eval --model "$dir" --scenario locomotion --deterministic --episodes 20 --steps 1200 --seed 1000 2>/dev/null | tail -1)
-  mean=$(sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\1/' <<<"$line")
-  std=$(sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\2/' <<<"$line")
-  size=$(sed -E 's/.*mean assembly size ([0-9.]+).*/\1/' <<<"$line")
+  IFS=, read -r mean std <<<"$(eval_distance "$line")"
+  size=$(eval_assembly_size "$line")
   t=$(sed -E "s/^[tafr]([0-9]+)-k([0-9]+)$/\1/" <<<"$variant"); k=$(sed -E "s/^[tafr]([0-9]+)-k([0-9]+)$/\2/" <<<"$variant")
   speed=$(python3 -c "print(round($mean / 24.0, 3))")
   echo "$variant,$t,$k,$mean,$std,$speed,$size"

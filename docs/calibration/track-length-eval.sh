@@ -6,12 +6,11 @@
 # (limb lengths) mean and std on each, and the mean assembly size on each.
 #   docs/calibration/track-length-eval.sh target/release/limbs RUN_DIR...
 set -euo pipefail
+source "$(dirname "$0")/eval-line.sh"
 LIMBS=$1; shift
 echo "run,track40_mean,track40_std,track200_mean,track200_std,size40,size200"
 for d in "$@"; do
   a=$("$LIMBS" eval --model "$d" --scenario locomotion --deterministic --episodes 20 --steps 1200 --seed 1000 2>/dev/null | tail -1)
   b=$("$LIMBS" eval --model "$d" --scenario locomotion --deterministic --episodes 20 --steps 1200 --seed 1000 --set terrain.tiles_x=200 2>/dev/null | tail -1)
-  dist() { sed -E 's/.*normalised ([-0-9.]+) ± ([0-9.]+).*/\1,\2/' <<<"$1"; }
-  size() { sed -E 's/.*mean assembly size ([0-9.]+).*/\1/' <<<"$1"; }
-  echo "$d,$(dist "$a"),$(dist "$b"),$(size "$a"),$(size "$b")"
+  echo "$d,$(eval_distance "$a"),$(eval_distance "$b"),$(eval_assembly_size "$a"),$(eval_assembly_size "$b")"
 done

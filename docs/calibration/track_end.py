@@ -3,7 +3,7 @@ track (x = 35 m), and where do they end up? Records sampled episodes (seed 1000 
 prints, per episode, each limb's furthest and final x (m), its final height (m), and the
 first frame at which any limb is past x = 35 m.
 
-    python docs/calibration/track_end.py target/release/limbs models/locomotion/dgn/seed0 [--set ...]
+    python docs/calibration/track_end.py target/release/limbs models/locomotion/dgn/seed0 [--episodes 3] [--steps 1200] [--set ...]
 """
 
 import os
@@ -12,7 +12,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from recordings import recorded_episodes  # noqa: E402
+from recordings import model_episode_args, recorded_episodes  # noqa: E402
 
 TRACK_END_X = 35.0
 
@@ -22,8 +22,8 @@ def centres(frame, axis):
 
 
 def main():
-    limbs_bin, model, extra = sys.argv[1], sys.argv[2], sys.argv[3:]
-    for k, rec in recorded_episodes(limbs_bin, ["--model", model], 3, 1200, extra):
+    a = model_episode_args(record_args=True)
+    for k, rec in recorded_episodes(a.limbs_bin, ["--model", a.model], a.episodes, a.steps, a.record):
         xs = np.array([centres(f, 0) for f in rec["frames"]])
         zs = np.array([centres(f, 2) for f in rec["frames"]])
         past = (xs > TRACK_END_X).any(axis=1)
