@@ -38,7 +38,7 @@ print("inclusive share of samples (children):")
 for label, pat in [
     ("PPO update (limbs_train::ppo::update)", r"limbs_train::ppo::update\b"),
     ("  backward (burn autodiff backward, before the fused path)", r"burn_autodiff::.*backward"),
-    ("  fused forward (FlatPolicy::forward)", r"limbs_policy::fused::network::<impl limbs_policy::fused::params::FlatPolicy>::forward\b"),
+    ("  fused forward (FlatPolicy::forward, forward_rows)", r"limbs_policy::fused::network::<impl limbs_policy::fused::params::FlatPolicy>::forward(_rows)?\b"),
     ("  fused backward (FlatPolicy::backward)", r"limbs_policy::fused::network::<impl limbs_policy::fused::params::FlatPolicy>::backward\b"),
     ("  RMSProp step", r"limbs_train::optim::RmsProp::step\b"),
     ("rollout (Collector::collect)", r"limbs_train::rollout::Collector::collect\b"),
@@ -49,7 +49,7 @@ for label, pat in [
 
 groups = [
     ("Rapier, parry, nalgebra (physics)", r"rapier|parry|nalgebra|simba"),
-    ("matrix products: the fused path's AVX-512 kernel", r"limbs_policy::fused::linalg"),
+    ("matrix products: the fused path's hand-written kernel (AVX-512 or AVX2)", r"limbs_policy::fused::linalg"),
     ("matrix products: the gemm crate", r"gemm"),
     ("burn autodiff (graph, bookkeeping)", r"burn_autodiff"),
     ("burn-flex kernels and tensor plumbing", r"burn_flex|burn_backend|burn_tensor|burn_std|burn_dispatch|burn_ir|macerator|burn_nn|burn_optim|burn_core"),

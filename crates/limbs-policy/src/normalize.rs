@@ -90,16 +90,17 @@ impl RunningMeanStd {
     pub fn normalize(&self, batch: &[f32], clip: f32, out: &mut Vec<f32>) {
         let dim = self.mean.len();
         out.clear();
-        out.reserve(batch.len());
+        out.resize(batch.len() / dim * dim, 0.0);
         let inv: Vec<f32> = self
             .var
             .iter()
             .map(|v| (1.0 / (v + 1e-8).sqrt()) as f32)
             .collect();
         let mean: Vec<f32> = self.mean.iter().map(|&m| m as f32).collect();
-        for row in batch.chunks_exact(dim) {
-            for k in 0..dim {
-                out.push(((row[k] - mean[k]) * inv[k]).clamp(-clip, clip));
+        // Written in place rather than pushed, so that the loop vectorises.
+        for (row, dst) in batch.chunks_exact(dim).zip(out.chunks_exact_mut(dim)) {
+            for (((o, &x), &m), &i) in dst.iter_mut().zip(row).zip(&mean).zip(&inv) {
+                *o = ((x - m) * i).clamp(-clip, clip);
             }
         }
     }

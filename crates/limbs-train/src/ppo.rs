@@ -48,7 +48,8 @@ pub struct UpdateStats {
 #[derive(Default)]
 struct Shard {
     steps: usize,
-    obs: Vec<f32>,
+    /// The rollout row of each of the shard's rows (their observations are read in place).
+    source: Vec<usize>,
     parents: Vec<i32>,
     torque: Vec<f32>,
     link: Vec<f32>,
@@ -69,8 +70,8 @@ impl Shard {
     fn gather(&mut self, ro: &Rollout, steps: &[usize], adv: &[f32], returns: &[f32]) {
         let n = ro.limbs;
         self.steps = steps.len();
+        self.source.clear();
         for v in [
-            &mut self.obs,
             &mut self.torque,
             &mut self.link,
             &mut self.unlink,
@@ -85,8 +86,7 @@ impl Shard {
         for (j, &s) in steps.iter().enumerate() {
             // Its rows are contiguous in the rollout.
             let r0 = s * n;
-            self.obs
-                .extend_from_slice(&ro.obs[r0 * OBS_DIM..(r0 + n) * OBS_DIM]);
+            self.source.extend(r0..r0 + n);
             for i in 0..n {
                 let p = ro.parents[r0 + i];
                 self.parents
@@ -104,18 +104,21 @@ impl Shard {
         }
     }
 
-    /// Forward, loss and backward of the shard under `policy`: fills `grads`,
-    /// `d_log_std` and `sums`.
+    /// Forward, loss and backward of the shard (gathered from `ro`) under `policy`: fills
+    /// `grads`, `d_log_std` and `sums`.
     fn gradient(
         &mut self,
         policy: &FlatPolicy,
-        limbs: usize,
+        ro: &Rollout,
         counts: MinibatchCounts,
         cfg: &PpoConfig,
     ) {
+        let limbs = ro.limbs;
         self.grads.clear();
         self.grads.resize(policy.layout.len, 0.0);
-        let out = policy.forward(&self.obs, &self.parents, &mut self.ws);
+        let source = &self.source;
+        let obs_row = |r: usize| &ro.obs[source[r] * OBS_DIM..(source[r] + 1) * OBS_DIM];
+        let out = policy.forward_rows(obs_row, &self.parents, &mut self.ws);
         let batch = RowBatch {
             steps: self.steps,
             limbs,
@@ -248,7 +251,7 @@ pub fn update(
                         returns,
                     );
                     if s.steps > 0 {
-                        s.gradient(frozen, n, counts, cfg);
+                        s.gradient(frozen, ro, counts, cfg);
                     } else {
                         s.grads.clear();
                         s.grads.resize(frozen.layout.len, 0.0);

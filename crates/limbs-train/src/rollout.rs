@@ -43,6 +43,36 @@ pub struct Rollout {
     pub finished: Vec<EpisodeStats>,
 }
 
+impl Rollout {
+    /// Empties every buffer (keeping its memory) and reserves room for `steps` steps of
+    /// `envs × limbs` rows, so that a collection neither grows nor faults in its buffers.
+    fn reset_for(&mut self, steps: usize, envs: usize, limbs: usize) {
+        let rows = steps * envs * limbs;
+        self.steps = steps;
+        self.envs = envs;
+        self.limbs = limbs;
+        fn fresh<T>(v: &mut Vec<T>, len: usize) {
+            v.clear();
+            v.reserve_exact(len);
+        }
+        fresh(&mut self.obs, rows * OBS_DIM);
+        fresh(&mut self.parents, rows);
+        fresh(&mut self.torque, rows * 3);
+        for v in [
+            &mut self.link,
+            &mut self.unlink,
+            &mut self.log_prob,
+            &mut self.value,
+            &mut self.reward,
+        ] {
+            fresh(v, rows);
+        }
+        fresh(&mut self.reset, rows);
+        self.last_value.clear();
+        self.finished.clear();
+    }
+}
+
 /// Everything the collector carries from one rollout to the next.
 pub struct Collector {
     /// The arenas.
@@ -60,6 +90,9 @@ pub struct Collector {
     /// Per environment: the actions taken since its current episode began (step-major),
     /// which with [`limbs_sim::Env::episode_start`] rebuild the arena on resume.
     history: Vec<Vec<LimbAction>>,
+    /// A finished rollout handed back by [`Collector::recycle`], whose buffers the next
+    /// collection fills.
+    spare: Rollout,
 }
 
 /// What a checkpoint needs to continue a collection exactly: the sampling stream and, per
@@ -86,6 +119,7 @@ impl Collector {
             actions: vec![LimbAction::default(); rows],
             history: vec![Vec::new(); envs.num_envs()],
             envs,
+            spare: Rollout::default(),
         }
     }
 
@@ -115,17 +149,20 @@ impl Collector {
         }
     }
 
+    /// Hands a used rollout back, so that the next [`Collector::collect`] reuses its memory
+    /// (its contents are discarded).
+    pub fn recycle(&mut self, ro: Rollout) {
+        self.spare = ro;
+    }
+
     /// Runs `steps` steps of the agent in every arena.
+    /// Its buffers are those of the last rollout given to [`Collector::recycle`], if any.
     pub fn collect(&mut self, steps: usize) -> Result<Rollout, limbs_sim::SimError> {
         let e = self.envs.num_envs();
         let n = self.envs.num_limbs();
         let rows = e * n;
-        let mut ro = Rollout {
-            steps,
-            envs: e,
-            limbs: n,
-            ..Default::default()
-        };
+        let mut ro = std::mem::take(&mut self.spare);
+        ro.reset_for(steps, e, n);
         let mut parents = Vec::with_capacity(rows);
         let mut reset = vec![false; rows];
         for _ in 0..steps {

@@ -449,6 +449,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                     Some(ro.finished.iter().map(|s| s.length as f64).sum::<f64>() / k),
                 )
             };
+            collector.recycle(ro);
             let envs = collector.envs.envs();
             let mean_size = envs
                 .iter()

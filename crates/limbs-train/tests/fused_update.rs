@@ -150,3 +150,43 @@ fn rmsprop_is_burns_and_reads_burns_record() {
     assert!(e.contains("main.layers.0.weight"), "{e}");
     let _ = export_policy(&policy.valid());
 }
+
+#[test]
+fn a_recycled_rollout_is_refilled_exactly_as_a_fresh_one() {
+    let collector = || {
+        let envs = VecEnv::new(scenario::load("standup").unwrap(), 4, 9, 1).unwrap();
+        let policy = FlatPolicy::from_policy(
+            &Policy::new(
+                PolicyKind::Dgn,
+                &PolicyConfig::default(),
+                OBS_DIM,
+                6,
+                2,
+                &cpu(),
+            )
+            .unwrap(),
+        );
+        let agent = Agent::new(policy, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
+        Collector::new(envs, agent, RewardScaler::new(24, 0.99), true, 0.99)
+    };
+    let (mut a, mut b) = (collector(), collector());
+    // `a` hands its first (longer) rollout back; `b` drops its own.
+    let first = a.collect(30).unwrap();
+    a.recycle(first);
+    drop(b.collect(30).unwrap());
+    let (ra, rb) = (a.collect(12).unwrap(), b.collect(12).unwrap());
+    assert_eq!((ra.steps, ra.envs, ra.limbs), (12, 4, 6));
+    assert_eq!(
+        ra.obs.len(),
+        12 * 4 * 6 * OBS_DIM,
+        "no rows left over from the first"
+    );
+    assert_eq!(ra.obs, rb.obs);
+    assert_eq!(ra.parents, rb.parents);
+    assert_eq!(ra.torque, rb.torque);
+    assert_eq!((&ra.link, &ra.unlink), (&rb.link, &rb.unlink));
+    assert_eq!((&ra.log_prob, &ra.value), (&rb.log_prob, &rb.value));
+    assert_eq!((&ra.reward, &ra.reset), (&rb.reward, &rb.reset));
+    assert_eq!(ra.last_value, rb.last_value);
+    assert_eq!(ra.finished.len(), rb.finished.len());
+}

@@ -194,8 +194,9 @@ pub enum Accumulate {
 }
 
 /// `dst (m × n) {=, +=} op(a) · op(b)` where `op(a)` is `a` or its transpose (`ta`), same
-/// for `b`. Shapes are checked; a mismatch panics (a bug of the caller, never of input data).
-fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulate) {
+/// for `b`, over the rows or terms `gather` lists. Shapes are checked; a mismatch panics (a
+/// bug of the caller, never of input data).
+fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulate, gather: Gather) {
     let (m, k) = if ta {
         (a.cols, a.rows)
     } else {
@@ -208,12 +209,28 @@ fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulat
     };
     assert_eq!(k, kb, "inner dimensions differ");
     assert_eq!((dst.rows, dst.cols), (m, n), "destination shape");
-    if m == 0 || n == 0 {
+    gather.check(m, k);
+    let (gm, gk) = match gather {
+        Gather::All => (m, k),
+        Gather::Rows(r) => {
+            assert!(!ta, "a row gather reads the rows of a plain left operand");
+            (r.len(), k)
+        }
+        Gather::Terms(t) => {
+            assert!(!tb, "a term gather reads the rows of a plain right operand");
+            (m, t.len())
+        }
+    };
+    if gm == 0 || n == 0 {
         return;
     }
-    if k == 0 {
+    if gk == 0 {
         if acc == Accumulate::Overwrite {
-            for i in 0..m {
+            for g in 0..gm {
+                let i = match gather {
+                    Gather::Rows(r) => r[g] as usize,
+                    _ => g,
+                };
                 dst.data[i * dst.stride..i * dst.stride + n].fill(0.0);
             }
         }
@@ -223,9 +240,13 @@ fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulat
     {
         let k = kernel();
         if k != Kernel::GemmCrate && !(ta && tb) {
-            hand_written_product(k, dst, a, ta, b, tb, acc);
+            hand_written_product(k, dst, a, ta, b, tb, acc, gather);
             return;
         }
+    }
+    if !matches!(gather, Gather::All) {
+        gathered_on_gemm(dst, a, ta, b, tb, acc, gather);
+        return;
     }
     // Strides in elements: (column stride, row stride) of each operand as used.
     let (a_cs, a_rs) = if ta {
@@ -266,6 +287,78 @@ fn product(dst: MatMut, a: MatRef, ta: bool, b: MatRef, tb: bool, acc: Accumulat
     }
 }
 
+/// A gathered product on the `gemm` crate: the listed rows or terms copied into dense
+/// operands first (the hand-written kernels read them in place).
+fn gathered_on_gemm(
+    dst: MatMut,
+    a: MatRef,
+    ta: bool,
+    b: MatRef,
+    tb: bool,
+    acc: Accumulate,
+    gather: Gather,
+) {
+    let rows_of = |x: MatRef, list: &[u32]| -> Vec<f32> {
+        let mut out = Vec::with_capacity(list.len() * x.cols);
+        for &r in list {
+            let r = r as usize;
+            out.extend_from_slice(&x.data[r * x.stride..r * x.stride + x.cols]);
+        }
+        out
+    };
+    match gather {
+        Gather::All => product(dst, a, ta, b, tb, acc, Gather::All),
+        Gather::Rows(list) => {
+            let a2 = rows_of(a, list);
+            let n = dst.cols;
+            let mut c2 = vec![0.0; list.len() * n];
+            product(
+                MatMut::new(&mut c2, list.len(), n),
+                MatRef::new(&a2, list.len(), a.cols),
+                false,
+                b,
+                tb,
+                Accumulate::Overwrite,
+                Gather::All,
+            );
+            for (g, &r) in list.iter().enumerate() {
+                let row = &mut dst.data[r as usize * dst.stride..r as usize * dst.stride + n];
+                let got = &c2[g * n..(g + 1) * n];
+                match acc {
+                    Accumulate::Overwrite => row.copy_from_slice(got),
+                    Accumulate::Add => row.iter_mut().zip(got).for_each(|(d, &v)| *d += v),
+                }
+            }
+        }
+        Gather::Terms(list) => {
+            let b2 = rows_of(b, list);
+            let a2 = if ta {
+                rows_of(a, list)
+            } else {
+                let mut out = Vec::with_capacity(a.rows * list.len());
+                for i in 0..a.rows {
+                    out.extend(list.iter().map(|&p| a.data[i * a.stride + p as usize]));
+                }
+                out
+            };
+            let a2 = if ta {
+                MatRef::new(&a2, list.len(), a.cols)
+            } else {
+                MatRef::new(&a2, a.rows, list.len())
+            };
+            product(
+                dst,
+                a2,
+                ta,
+                MatRef::new(&b2, list.len(), b.cols),
+                false,
+                acc,
+                Gather::All,
+            );
+        }
+    }
+}
+
 /// `a`, or its transpose copied into `buf` (dense).
 #[cfg(target_arch = "x86_64")]
 fn oriented<'b>(a: MatRef<'b>, transpose: bool, buf: &'b mut Vec<f32>) -> MatRef<'b> {
@@ -287,6 +380,7 @@ fn oriented<'b>(a: MatRef<'b>, transpose: bool, buf: &'b mut Vec<f32>) -> MatRef
 /// both operands transposed): `op(a) = aᵀ` is read in place, a transposed `b` is copied
 /// transposed first.
 #[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
 fn hand_written_product(
     k: Kernel,
     dst: MatMut,
@@ -295,11 +389,12 @@ fn hand_written_product(
     b: MatRef,
     tb: bool,
     acc: Accumulate,
+    gather: Gather,
 ) {
     SCRATCH.with(|cell| {
         let mut buf = cell.borrow_mut();
         let b = oriented(b, tb, &mut buf);
-        let (raw, m, n) = Raw::new(dst, a, ta, b, acc == Accumulate::Add);
+        let (raw, m, n) = Raw::new(dst, a, ta, b, acc == Accumulate::Add, gather);
         // SAFETY: `set_kernel` selects a hand-written kernel only where the CPU runs it;
         // the views are bounds-checked and their shapes agree (checked by `product`), so
         // `raw` addresses only elements inside them.
@@ -326,16 +421,37 @@ struct Raw {
     ldc: usize,
     k: usize,
     add: bool,
+    /// The rows of `A` and `C` that the product's rows `0..m` are (null: the same rows).
+    rows: *const u32,
+    /// The terms of the sum that steps `0..k` are (null: the same terms): `p` reads
+    /// `A(i, terms[p])` and `B[terms[p]]`.
+    terms: *const u32,
 }
 
 #[cfg(target_arch = "x86_64")]
 impl Raw {
-    /// `c (+)= op(a) · b` (`op(a)` is `aᵀ` when `ta`) and its `(m, n)`.
-    fn new(c: MatMut, a: MatRef, ta: bool, b: MatRef, add: bool) -> (Self, usize, usize) {
+    /// `c (+)= op(a) · b` (`op(a)` is `aᵀ` when `ta`) and its `(m, n)`, over the rows and
+    /// terms `gather` lists (checked to lie inside the operands by [`Gather::check`]).
+    fn new(
+        c: MatMut,
+        a: MatRef,
+        ta: bool,
+        b: MatRef,
+        add: bool,
+        gather: Gather,
+    ) -> (Self, usize, usize) {
         let (ai, ap, m, k) = if ta {
             (1, a.stride, a.cols, a.rows)
         } else {
             (a.stride, 1, a.rows, a.cols)
+        };
+        let (rows, m) = match gather {
+            Gather::Rows(r) => (r.as_ptr(), r.len()),
+            _ => (std::ptr::null(), m),
+        };
+        let (terms, k) = match gather {
+            Gather::Terms(t) => (t.as_ptr(), t.len()),
+            _ => (std::ptr::null(), k),
         };
         let raw = Raw {
             a: a.data.as_ptr(),
@@ -347,24 +463,95 @@ impl Raw {
             ldc: c.stride,
             k,
             add,
+            rows,
+            terms,
         };
         (raw, m, b.cols)
+    }
+
+    /// The row of `A` and `C` that the product's row `i` is.
+    ///
+    /// # Safety
+    /// `i` must be below the product's row count.
+    #[inline(always)]
+    unsafe fn row(&self, i: usize) -> usize {
+        if self.rows.is_null() {
+            i
+        } else {
+            // SAFETY: `i` is below the length of the row list (the caller's contract).
+            unsafe { *self.rows.add(i) as usize }
+        }
+    }
+
+    /// The term of the sum that step `p` is (`GATHER`: from the term list).
+    ///
+    /// # Safety
+    /// `p` must be below `k`; with `GATHER` the term list must be set.
+    #[inline(always)]
+    unsafe fn term<const GATHER: bool>(&self, p: usize) -> usize {
+        if GATHER {
+            // SAFETY: `p < k`, the length of the term list (the caller's contract).
+            unsafe { *self.terms.add(p) as usize }
+        } else {
+            p
+        }
+    }
+}
+
+/// Which rows or terms of a product are computed; the others are known to be zero (a row
+/// whose input is zero, a term whose factor is zero) or not needed.
+#[derive(Debug, Clone, Copy)]
+enum Gather<'a> {
+    /// Every row, every term.
+    All,
+    /// Only these rows of `a` and `dst` (others of `dst` untouched).
+    Rows(&'a [u32]),
+    /// Only these terms of the sum (rows of `aᵀ`'s source and of `b`).
+    Terms(&'a [u32]),
+}
+
+impl Gather<'_> {
+    /// Panics unless every listed row is below `rows` and every listed term below `terms`.
+    fn check(self, rows: usize, terms: usize) {
+        let (list, bound, what) = match self {
+            Gather::All => return,
+            Gather::Rows(r) => (r, rows, "gathered row"),
+            Gather::Terms(t) => (t, terms, "gathered term"),
+        };
+        if let Some(&bad) = list.iter().find(|&&x| x as usize >= bound) {
+            panic!("{what} {bad} out of range 0..{bound}");
+        }
     }
 }
 
 /// `dst {=, +=} a · b`.
 pub fn matmul(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate) {
-    product(dst, a, false, b, false, acc);
+    product(dst, a, false, b, false, acc, Gather::All);
+}
+
+/// `dst[r] {=, +=} a[r] · b` for the rows `r` of `rows` only (the other rows of `dst` are
+/// untouched): a level's rows whose input is not zero. Each row gets the bits [`matmul`]
+/// gives it.
+pub fn matmul_rows(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate, rows: &[u32]) {
+    product(dst, a, false, b, false, acc, Gather::Rows(rows));
+}
+
+/// `dst {=, +=} Σ_{q ∈ terms} a[q]ᵀ · b[q]`: [`matmul_tn`] over the listed rows of `a` and
+/// `b` only (ascending), e.g. a weight gradient without the rows whose input is zero. On
+/// the hand-written kernels this gives the bits of [`matmul_tn`] over all rows when the
+/// rows left out contribute exact zeros.
+pub fn matmul_tn_rows(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate, terms: &[u32]) {
+    product(dst, a, true, b, false, acc, Gather::Terms(terms));
 }
 
 /// `dst {=, +=} aᵀ · b` (weight gradients: inputs transposed times output gradients).
 pub fn matmul_tn(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate) {
-    product(dst, a, true, b, false, acc);
+    product(dst, a, true, b, false, acc, Gather::All);
 }
 
 /// `dst {=, +=} a · bᵀ` (input gradients: output gradients times the weights transposed).
 pub fn matmul_nt(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate) {
-    product(dst, a, false, b, true, acc);
+    product(dst, a, false, b, true, acc, Gather::All);
 }
 
 /// The AVX-512 kernel for row-major strided operands ([`Raw`]): 4 rows × up to 64 columns
@@ -397,13 +584,18 @@ mod avx512 {
             let width = (n - j).min(64);
             let last = mask(width - 16 * ((width - 1) / 16));
             let mut i = 0;
+            let gather = !raw.terms.is_null();
             macro_rules! rows {
                 ($r:literal) => {
-                    match width.div_ceil(16) {
-                        1 => unsafe { block::<$r, 1>(raw, i, j, last) },
-                        2 => unsafe { block::<$r, 2>(raw, i, j, last) },
-                        3 => unsafe { block::<$r, 3>(raw, i, j, last) },
-                        _ => unsafe { block::<$r, 4>(raw, i, j, last) },
+                    match (width.div_ceil(16), gather) {
+                        (1, false) => unsafe { block::<$r, 1, false>(raw, i, j, last) },
+                        (2, false) => unsafe { block::<$r, 2, false>(raw, i, j, last) },
+                        (3, false) => unsafe { block::<$r, 3, false>(raw, i, j, last) },
+                        (_, false) => unsafe { block::<$r, 4, false>(raw, i, j, last) },
+                        (1, true) => unsafe { block::<$r, 1, true>(raw, i, j, last) },
+                        (2, true) => unsafe { block::<$r, 2, true>(raw, i, j, last) },
+                        (3, true) => unsafe { block::<$r, 3, true>(raw, i, j, last) },
+                        (_, true) => unsafe { block::<$r, 4, true>(raw, i, j, last) },
                     }
                 };
             }
@@ -419,10 +611,11 @@ mod avx512 {
         }
     }
 
-    /// Rows `i..i+R` and the `V` vectors of columns from `j` of `C` (the last masked by `last`).
+    /// Product rows `i..i+R` and the `V` vectors of columns from `j` of `C` (the last
+    /// masked by `last`); `GATHER`: the terms come from the term list.
     #[target_feature(enable = "avx512f")]
     #[inline]
-    unsafe fn block<const R: usize, const V: usize>(
+    unsafe fn block<const R: usize, const V: usize, const GATHER: bool>(
         raw: &Raw,
         i: usize,
         j: usize,
@@ -430,22 +623,24 @@ mod avx512 {
     ) {
         unsafe {
             let mk = |v: usize| if v + 1 == V { last } else { 0xFFFF };
+            let rows: [usize; R] = std::array::from_fn(|r| raw.row(i + r));
             let mut acc = [[_mm512_setzero_ps(); V]; R];
             for p in 0..raw.k {
-                let row = raw.b.add(p * raw.ldb + j);
+                let q = raw.term::<GATHER>(p);
+                let row = raw.b.add(q * raw.ldb + j);
                 let mut bv = [_mm512_setzero_ps(); V];
                 for (v, b) in bv.iter_mut().enumerate() {
                     *b = _mm512_maskz_loadu_ps(mk(v), row.add(16 * v));
                 }
                 for (r, acc_r) in acc.iter_mut().enumerate() {
-                    let av = _mm512_set1_ps(*raw.a.add((i + r) * raw.ai + p * raw.ap));
+                    let av = _mm512_set1_ps(*raw.a.add(rows[r] * raw.ai + q * raw.ap));
                     for v in 0..V {
                         acc_r[v] = _mm512_fmadd_ps(av, bv[v], acc_r[v]);
                     }
                 }
             }
             for (r, acc_r) in acc.iter().enumerate() {
-                let out = raw.c.add((i + r) * raw.ldc + j);
+                let out = raw.c.add(rows[r] * raw.ldc + j);
                 for (v, &sum) in acc_r.iter().enumerate() {
                     let dst = out.add(16 * v);
                     let val = if raw.add {
@@ -460,8 +655,8 @@ mod avx512 {
     }
 }
 
-/// The AVX2 kernel for row-major strided operands ([`Raw`]): 4 rows × up to 16 columns of
-/// `C` in registers (8 accumulators), the last 8-column vector masked at the matrix's
+/// The AVX2 kernel for row-major strided operands ([`Raw`]): 6 rows × up to 16 columns of
+/// `C` in registers (12 accumulators), the last 8-column vector masked at the matrix's
 /// edge. Each element is summed as the AVX-512 kernel sums it (one FMA per `p`, in order,
 /// from zero), so both give the same bits.
 #[cfg(target_arch = "x86_64")]
@@ -469,6 +664,10 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     use super::Raw;
+
+    /// Rows of `C` per register block: 6 rows × 2 vectors = 12 accumulators, with the two
+    /// vectors of `B` and one broadcast of `A`, 15 of the 16 `ymm` registers.
+    const AVX2_ROWS: usize = 6;
 
     /// `MASKS[8 - len..16 - len]`: `len` (1..=8) lanes on, the rest off.
     static MASKS: [i32; 16] = [-1, -1, -1, -1, -1, -1, -1, -1, 0, 0, 0, 0, 0, 0, 0, 0];
@@ -488,33 +687,49 @@ mod avx2 {
             let last = unsafe { _mm256_loadu_si256(MASKS.as_ptr().add(8 - tail).cast()) };
             let masked = tail < 8;
             let mut i = 0;
+            let gather = !raw.terms.is_null();
             macro_rules! rows {
                 ($r:literal) => {
-                    match (width.div_ceil(8), masked) {
-                        (1, false) => unsafe { block::<$r, 1, false>(raw, i, j, last) },
-                        (1, true) => unsafe { block::<$r, 1, true>(raw, i, j, last) },
-                        (_, false) => unsafe { block::<$r, 2, false>(raw, i, j, last) },
-                        (_, true) => unsafe { block::<$r, 2, true>(raw, i, j, last) },
+                    match (width.div_ceil(8), masked, gather) {
+                        (1, false, false) => unsafe {
+                            block::<$r, 1, false, false>(raw, i, j, last)
+                        },
+                        (1, true, false) => unsafe { block::<$r, 1, true, false>(raw, i, j, last) },
+                        (_, false, false) => unsafe {
+                            block::<$r, 2, false, false>(raw, i, j, last)
+                        },
+                        (_, true, false) => unsafe { block::<$r, 2, true, false>(raw, i, j, last) },
+                        (1, false, true) => unsafe { block::<$r, 1, false, true>(raw, i, j, last) },
+                        (1, true, true) => unsafe { block::<$r, 1, true, true>(raw, i, j, last) },
+                        (_, false, true) => unsafe { block::<$r, 2, false, true>(raw, i, j, last) },
+                        (_, true, true) => unsafe { block::<$r, 2, true, true>(raw, i, j, last) },
                     }
                 };
             }
-            while i + 4 <= m {
-                rows!(4);
-                i += 4;
+            while i + AVX2_ROWS <= m {
+                rows!(6);
+                i += AVX2_ROWS;
             }
-            while i < m {
-                rows!(1);
-                i += 1;
+            // The last rows in one block of their own size: a tail of single rows would keep
+            // too few independent sums in flight to fill the FMA units.
+            match m - i {
+                0 => {}
+                1 => rows!(1),
+                2 => rows!(2),
+                3 => rows!(3),
+                4 => rows!(4),
+                _ => rows!(5),
             }
             j += 16;
         }
     }
 
-    /// Rows `i..i+R` and the `V` vectors of columns from `j` of `C`; with `MASKED` the last
-    /// vector is read and written through `last`.
+    /// Product rows `i..i+R` and the `V` vectors of columns from `j` of `C`; with `MASKED`
+    /// the last vector is read and written through `last`; `GATHER`: the terms come from
+    /// the term list.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    unsafe fn block<const R: usize, const V: usize, const MASKED: bool>(
+    unsafe fn block<const R: usize, const V: usize, const MASKED: bool, const GATHER: bool>(
         raw: &Raw,
         i: usize,
         j: usize,
@@ -522,9 +737,11 @@ mod avx2 {
     ) {
         unsafe {
             let edge = |v: usize| MASKED && v + 1 == V;
+            let rows: [usize; R] = std::array::from_fn(|r| raw.row(i + r));
             let mut acc = [[_mm256_setzero_ps(); V]; R];
             for p in 0..raw.k {
-                let row = raw.b.add(p * raw.ldb + j);
+                let q = raw.term::<GATHER>(p);
+                let row = raw.b.add(q * raw.ldb + j);
                 let mut bv = [_mm256_setzero_ps(); V];
                 for (v, b) in bv.iter_mut().enumerate() {
                     *b = if edge(v) {
@@ -534,14 +751,14 @@ mod avx2 {
                     };
                 }
                 for (r, acc_r) in acc.iter_mut().enumerate() {
-                    let av = _mm256_broadcast_ss(&*raw.a.add((i + r) * raw.ai + p * raw.ap));
+                    let av = _mm256_broadcast_ss(&*raw.a.add(rows[r] * raw.ai + q * raw.ap));
                     for v in 0..V {
                         acc_r[v] = _mm256_fmadd_ps(av, bv[v], acc_r[v]);
                     }
                 }
             }
             for (r, acc_r) in acc.iter().enumerate() {
-                let out = raw.c.add((i + r) * raw.ldc + j);
+                let out = raw.c.add(rows[r] * raw.ldc + j);
                 for (v, &sum) in acc_r.iter().enumerate() {
                     let dst = out.add(8 * v);
                     if edge(v) {
@@ -714,6 +931,94 @@ mod tests {
         {
             assert!(!tested.is_empty(), "this CPU runs the AVX2 kernel");
         }
+    }
+
+    /// A row gather computes the listed rows exactly as the whole product does and leaves
+    /// the others alone; a term gather over the rows whose input is not zero gives the
+    /// whole product's bits on the hand-written kernels (the zeros add nothing to an
+    /// in-order sum) and the same sums within rounding on the gemm crate.
+    #[test]
+    fn gathered_rows_and_terms_match_the_whole_product() {
+        let _turn = SWITCHING.lock().unwrap_or_else(|e| e.into_inner());
+        let (m, k, n) = (13, 37, 38);
+        let mut a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+        let listed: Vec<u32> = vec![0, 2, 3, 4, 5, 6, 7, 8, 11];
+        for i in (0..m).filter(|i| !listed.contains(&(*i as u32))) {
+            a[i * k..(i + 1) * k].fill(0.0);
+        }
+        let dz: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.23).sin()).collect();
+        for kern in [Kernel::GemmCrate, Kernel::Avx512, Kernel::Avx2] {
+            set_kernel(kern);
+            let exact = kernel() != Kernel::GemmCrate;
+            let same = |got: &[f32], want: &[f32], what: &str| {
+                if exact {
+                    assert_eq!(got, want, "{kern:?} {what}");
+                } else {
+                    for (g, w) in got.iter().zip(want) {
+                        assert!((g - w).abs() < 1e-4, "{kern:?} {what}: {g} vs {w}");
+                    }
+                }
+            };
+            for acc in [Accumulate::Overwrite, Accumulate::Add] {
+                let start: Vec<f32> = (0..m * n).map(|i| (i as f32 * 0.07).sin()).collect();
+                let mut whole = start.clone();
+                matmul(
+                    MatMut::new(&mut whole, m, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&b, k, n),
+                    acc,
+                );
+                let mut rows = start.clone();
+                matmul_rows(
+                    MatMut::new(&mut rows, m, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&b, k, n),
+                    acc,
+                    &listed,
+                );
+                for i in 0..m {
+                    let row = i * n..(i + 1) * n;
+                    if listed.contains(&(i as u32)) {
+                        same(&rows[row.clone()], &whole[row], "listed row");
+                    } else {
+                        assert_eq!(rows[row.clone()], start[row], "{kern:?} unlisted row");
+                    }
+                }
+                let start: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.05).cos()).collect();
+                let mut whole = start.clone();
+                matmul_tn(
+                    MatMut::new(&mut whole, k, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&dz, m, n),
+                    acc,
+                );
+                let mut terms = start.clone();
+                matmul_tn_rows(
+                    MatMut::new(&mut terms, k, n),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&dz, m, n),
+                    acc,
+                    &listed,
+                );
+                same(&terms, &whole, "term gather");
+            }
+        }
+        set_kernel(Kernel::best());
+    }
+
+    #[test]
+    #[should_panic(expected = "gathered row 9 out of range 0..9")]
+    fn a_gathered_row_outside_the_matrix_is_refused() {
+        let (a, b) = (vec![1.0; 9 * 2], vec![1.0; 2 * 3]);
+        let mut c = vec![0.0; 9 * 3];
+        matmul_rows(
+            MatMut::new(&mut c, 9, 3),
+            MatRef::new(&a, 9, 2),
+            MatRef::new(&b, 2, 3),
+            Accumulate::Overwrite,
+            &[1, 9],
+        );
     }
 
     #[test]

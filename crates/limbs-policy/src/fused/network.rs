@@ -9,7 +9,7 @@
 
 use std::ops::Range;
 
-use super::linalg::{matmul, matmul_tn, Accumulate, MatMut, MatRef};
+use super::linalg::{matmul, matmul_rows, matmul_tn, matmul_tn_rows, Accumulate, MatMut, MatRef};
 use super::params::{FlatPolicy, NetLayout};
 use crate::{PolicyKind, OUT_DIM};
 
@@ -44,9 +44,15 @@ impl NetTape {
         for (l, wt) in net.layers.iter().zip(&mut self.wt) {
             wt.resize(l.fan_in * l.fan_out, 0.0);
             let w = &p[l.weight..l.weight + l.fan_in * l.fan_out];
-            for (q, row) in w.chunks_exact(l.fan_out).enumerate() {
-                for (o, &v) in row.iter().enumerate() {
-                    wt[o * l.fan_in + q] = v;
+            // Eight input rows at a time, so that each output row gets eight adjacent
+            // elements per pass (a column-at-a-time transpose strides through all of `wt`).
+            for (b, rows) in w.chunks(8 * l.fan_out).enumerate() {
+                let q0 = 8 * b;
+                let k = rows.len() / l.fan_out;
+                for (o, out) in wt.chunks_exact_mut(l.fan_in).enumerate() {
+                    for (dq, slot) in out[q0..q0 + k].iter_mut().enumerate() {
+                        *slot = rows[dq * l.fan_out + o];
+                    }
                 }
             }
         }
@@ -71,6 +77,9 @@ struct MessageGrads<'a, 'b> {
     out: &'a mut [&'b mut [f32]],
     m: usize,
     acc: Accumulate,
+    /// Only these rows (level-order positions, inside the level) need their gradient: the
+    /// others' message inputs feed nothing. `None`: every row of the level.
+    rows: Option<&'a [u32]>,
 }
 
 /// The message input blocks of a network's first layer, after the observation columns.
@@ -79,6 +88,41 @@ struct Blocks<'a> {
     inputs: Vec<&'a [f32]>,
     /// Message length.
     m: usize,
+    /// Only these rows (level-order positions, ascending) may have a non-zero message
+    /// input; the others' are exactly zero and add nothing. `None`: any row.
+    rows: Option<&'a [u32]>,
+}
+
+impl<'a> Blocks<'a> {
+    /// No message inputs.
+    fn none(m: usize) -> Self {
+        Self {
+            inputs: Vec::new(),
+            m,
+            rows: None,
+        }
+    }
+
+    /// The message blocks `inputs`, any row possibly non-zero.
+    fn dense(inputs: Vec<&'a [f32]>, m: usize) -> Self {
+        Self {
+            inputs,
+            m,
+            rows: None,
+        }
+    }
+
+    /// The listed rows that lie in `range`.
+    fn rows_in(&self, range: &Range<usize>) -> Option<&'a [u32]> {
+        self.rows.map(|rows| in_range(rows, range))
+    }
+}
+
+/// The part of the ascending list `rows` inside `range`.
+fn in_range<'a>(rows: &'a [u32], range: &Range<usize>) -> &'a [u32] {
+    let lo = rows.partition_point(|&r| (r as usize) < range.start);
+    let hi = rows.partition_point(|&r| (r as usize) < range.end);
+    &rows[lo..hi]
 }
 
 /// `z0[range] = b0 + obs[range] · W0[obs rows]`.
@@ -105,7 +149,9 @@ fn forward_obs(
 }
 
 /// The rest of the forward pass of one level (after [`forward_obs`]): message columns of
-/// the first layer, then every layer.
+/// the first layer (only for the rows `blocks` lists, when it lists some), then every layer;
+/// the last layer only in its first `last_cols` columns (the others, outputs nothing reads,
+/// are left as they were).
 fn forward_level(
     p: &[f32],
     net: &NetLayout,
@@ -113,40 +159,56 @@ fn forward_level(
     obs_in: usize,
     blocks: &Blocks,
     range: &Range<usize>,
+    last_cols: usize,
 ) {
     let n = range.len();
     let last = net.layers.len() - 1;
     let l0 = net.layers[0];
     let fo = l0.fan_out;
     {
-        let z0 = rows_of_mut(&mut tape.z[0], range, fo);
+        let m = blocks.m;
         for (b, msg) in blocks.inputs.iter().enumerate() {
-            let w = l0.weight + (obs_in + b * blocks.m) * fo;
-            matmul(
-                MatMut::new(z0, n, fo),
-                MatRef::new(rows_of(msg, range, blocks.m), n, blocks.m),
-                MatRef::new(&p[w..w + blocks.m * fo], blocks.m, fo),
-                Accumulate::Add,
-            );
+            let w = l0.weight + (obs_in + b * m) * fo;
+            let w = MatRef::new(&p[w..w + m * fo], m, fo);
+            match blocks.rows_in(range) {
+                None => matmul(
+                    MatMut::new(rows_of_mut(&mut tape.z[0], range, fo), n, fo),
+                    MatRef::new(rows_of(msg, range, m), n, m),
+                    w,
+                    Accumulate::Add,
+                ),
+                Some(rows) => {
+                    let upto = 0..range.end;
+                    matmul_rows(
+                        MatMut::new(rows_of_mut(&mut tape.z[0], &upto, fo), range.end, fo),
+                        MatRef::new(rows_of(msg, &upto, m), range.end, m),
+                        w,
+                        Accumulate::Add,
+                        rows,
+                    )
+                }
+            }
         }
         if last > 0 {
-            relu(z0);
+            relu(rows_of_mut(&mut tape.z[0], range, fo));
         }
     }
     for k in 1..=last {
         let l = net.layers[k];
+        let cols = if k == last { last_cols } else { l.fan_out };
         let (before, after) = tape.z.split_at_mut(k);
         let input = rows_of(&before[k - 1], range, l.fan_in);
         let out = rows_of_mut(&mut after[0], range, l.fan_out);
         for row in out.chunks_exact_mut(l.fan_out) {
-            row.copy_from_slice(&p[l.bias..l.bias + l.fan_out]);
+            row[..cols].copy_from_slice(&p[l.bias..l.bias + cols]);
         }
         matmul(
-            MatMut::new(out, n, l.fan_out),
+            MatMut::strided(out, n, cols, l.fan_out),
             MatRef::new(input, n, l.fan_in),
-            MatRef::new(
+            MatRef::strided(
                 &p[l.weight..l.weight + l.fan_in * l.fan_out],
                 l.fan_in,
+                cols,
                 l.fan_out,
             ),
             Accumulate::Add,
@@ -157,29 +219,35 @@ fn forward_level(
     }
 }
 
-/// The backward pass of one level: from `dz[last][range]` (filled by the caller) down to
-/// the first layer, then the gradients of the message blocks (`d_blocks[b][range]`, `acc`).
+/// The backward pass of one level: from `dz[last][range]` (filled by the caller; zero
+/// beyond its first `last_cols` columns) down to the first layer, then the gradients of the
+/// message blocks (`d_blocks[b][range]`, `acc`).
 fn backward_level(
     net: &NetLayout,
     tape: &mut NetTape,
     obs_in: usize,
     d_blocks: MessageGrads,
     range: &Range<usize>,
+    last_cols: usize,
 ) {
     let MessageGrads {
         out: d_blocks,
         m,
         acc,
+        rows: grad_rows,
     } = d_blocks;
     let n = range.len();
+    let last = net.layers.len() - 1;
     for k in (1..net.layers.len()).rev() {
         let l = net.layers[k];
+        // The zero columns of the last layer's gradient add nothing to the sums.
+        let cols = if k == last { last_cols } else { l.fan_out };
         let (before, after) = tape.dz.split_at_mut(k);
         let d_in = rows_of_mut(&mut before[k - 1], range, l.fan_in);
         matmul(
             MatMut::new(d_in, n, l.fan_in),
-            MatRef::new(rows_of(&after[0], range, l.fan_out), n, l.fan_out),
-            MatRef::new(&tape.wt[k], l.fan_out, l.fan_in),
+            MatRef::strided(rows_of(&after[0], range, l.fan_out), n, cols, l.fan_out),
+            MatRef::new(&tape.wt[k][..cols * l.fan_in], cols, l.fan_in),
             Accumulate::Overwrite,
         );
         // ReLU's gradient: pass where the activation is positive. A select, not a branch,
@@ -190,20 +258,39 @@ fn backward_level(
         }
     }
     let l0 = net.layers[0];
-    let dz0 = rows_of(&tape.dz[0], range, l0.fan_out);
     for (b, d) in d_blocks.iter_mut().enumerate() {
         // Columns obs_in + b·m .. of W0ᵀ (fan_out × fan_in).
-        let wt = &tape.wt[0][obs_in + b * m..];
-        matmul(
-            MatMut::new(rows_of_mut(d, range, m), n, m),
-            MatRef::new(dz0, n, l0.fan_out),
-            MatRef::strided(wt, l0.fan_out, m, l0.fan_in),
-            acc,
-        );
+        let wt = MatRef::strided(&tape.wt[0][obs_in + b * m..], l0.fan_out, m, l0.fan_in);
+        match grad_rows.map(|rows| in_range(rows, range)) {
+            None => matmul(
+                MatMut::new(rows_of_mut(d, range, m), n, m),
+                MatRef::new(rows_of(&tape.dz[0], range, l0.fan_out), n, l0.fan_out),
+                wt,
+                acc,
+            ),
+            Some(rows) => {
+                let upto = 0..range.end;
+                matmul_rows(
+                    MatMut::new(rows_of_mut(d, &upto, m), range.end, m),
+                    MatRef::new(
+                        rows_of(&tape.dz[0], &upto, l0.fan_out),
+                        range.end,
+                        l0.fan_out,
+                    ),
+                    wt,
+                    acc,
+                    rows,
+                )
+            }
+        }
     }
 }
 
 /// Adds the weight and bias gradients of `range` (every level already back-propagated).
+/// The message blocks' weights sum only over the rows `blocks` lists (when it lists some:
+/// the others' inputs are zero); the last layer's columns from `OUT_DIM` on only over the
+/// rows from `silent` on (the rows before it, a level's roots, have a zero gradient there).
+#[allow(clippy::too_many_arguments)]
 fn weight_grads(
     net: &NetLayout,
     tape: &NetTape,
@@ -211,9 +298,11 @@ fn weight_grads(
     obs_in: usize,
     blocks: &Blocks,
     range: &Range<usize>,
+    silent: usize,
     g: &mut [f32],
 ) {
     let n = range.len();
+    let last = net.layers.len() - 1;
     for (k, l) in net.layers.iter().enumerate() {
         let fo = l.fan_out;
         let dz = MatRef::new(rows_of(&tape.dz[k], range, fo), n, fo);
@@ -227,9 +316,46 @@ fn weight_grads(
         };
         if k == 0 {
             add(g, l.weight, obs, obs_in);
+            let m = blocks.m;
             for (b, msg) in blocks.inputs.iter().enumerate() {
-                add(g, l.weight + (obs_in + b * blocks.m) * fo, msg, blocks.m);
+                let w = l.weight + (obs_in + b * m) * fo;
+                match blocks.rows_in(range) {
+                    None => add(g, w, msg, m),
+                    Some(rows) => {
+                        let upto = 0..range.end;
+                        matmul_tn_rows(
+                            MatMut::new(&mut g[w..w + m * fo], m, fo),
+                            MatRef::new(rows_of(msg, &upto, m), range.end, m),
+                            MatRef::new(rows_of(&tape.dz[0], &upto, fo), range.end, fo),
+                            Accumulate::Add,
+                            rows,
+                        )
+                    }
+                }
             }
+        } else if k == last && silent > range.start && fo > OUT_DIM {
+            // Output columns, every row; message columns, the rows from `silent` on.
+            let w = l.weight;
+            let fi = l.fan_in;
+            let input = rows_of(&tape.z[k - 1], range, fi);
+            matmul_tn(
+                MatMut::strided(&mut g[w..w + fi * fo], fi, OUT_DIM, fo),
+                MatRef::new(input, n, fi),
+                MatRef::strided(dz.data, n, OUT_DIM, fo),
+                Accumulate::Add,
+            );
+            let talk = silent.min(range.end)..range.end;
+            matmul_tn(
+                MatMut::strided(&mut g[w + OUT_DIM..w + fi * fo], fi, fo - OUT_DIM, fo),
+                MatRef::new(rows_of(&tape.z[k - 1], &talk, fi), talk.len(), fi),
+                MatRef::strided(
+                    &rows_of(&tape.dz[k], &talk, fo)[OUT_DIM.min(talk.len() * fo)..],
+                    talk.len(),
+                    fo - OUT_DIM,
+                    fo,
+                ),
+                Accumulate::Add,
+            );
         } else {
             add(g, l.weight, &tape.z[k - 1], l.fan_in);
         }
@@ -257,6 +383,11 @@ pub struct Workspace {
     level_start: Vec<usize>,
     /// Depth of each row (roots 0).
     depth: Vec<u32>,
+    /// Level-order positions of the rows with at least one child, ascending: the only rows
+    /// whose bottom-up message input can be non-zero.
+    inner: Vec<u32>,
+    /// Scratch: whether each level-order position has a child.
+    has_child: Vec<bool>,
     /// Scratch: the next free position of each level while sorting.
     cursor: Vec<usize>,
     /// Observations in level order (monolithic: as given).
@@ -315,7 +446,7 @@ impl Workspace {
             }
             let mut inputs: Vec<&[f32]> = first.into_iter().collect();
             inputs.push(down);
-            forward_level(p, net, main, d, &Blocks { inputs, m }, &range);
+            forward_level(p, net, main, d, &Blocks::dense(inputs, m), &range, out_w);
         }
     }
 
@@ -350,8 +481,10 @@ impl Workspace {
                     out: &mut grads,
                     m,
                     acc: Accumulate::Overwrite,
+                    rows: None,
                 },
                 &range,
+                out_w,
             );
             if lev > 0 {
                 let down = if with_up { &dmsg_b[..] } else { &dmsg_a[..] };
@@ -424,6 +557,16 @@ impl Workspace {
                 self.pos[p as usize]
             }
         }));
+        self.has_child.clear();
+        self.has_child.resize(rows, false);
+        for &q in &self.parent {
+            if q != NONE {
+                self.has_child[q as usize] = true;
+            }
+        }
+        self.inner.clear();
+        self.inner
+            .extend((0..rows as u32).filter(|&k| self.has_child[k as usize]));
     }
 }
 
@@ -477,11 +620,24 @@ impl FlatPolicy {
     /// For `monolithic`, rows come in contiguous groups of `num_limbs` and `parents` is not
     /// used. The activations stay in `ws` for [`FlatPolicy::backward`].
     pub fn forward<'w>(&self, obs: &[f32], parents: &[i32], ws: &'w mut Workspace) -> &'w [f32] {
+        let d = self.layout.obs_dim;
+        assert_eq!(obs.len(), parents.len() * d, "observations: rows × obs_dim");
+        self.forward_rows(|r| &obs[r * d..(r + 1) * d], parents, ws)
+    }
+
+    /// [`FlatPolicy::forward`] with the observations read row by row: `obs_row(r)` is row
+    /// `r`'s `obs_dim` values (normalised), so that a caller holding them elsewhere (a
+    /// rollout) need not gather them into one buffer first. The same bits.
+    pub fn forward_rows<'w, 'o>(
+        &self,
+        obs_row: impl Fn(usize) -> &'o [f32],
+        parents: &[i32],
+        ws: &'w mut Workspace,
+    ) -> &'w [f32] {
         let l = &self.layout;
         let p = &self.values;
         let (d, m) = (l.obs_dim, l.message_dim);
         let rows = parents.len();
-        assert_eq!(obs.len(), rows * d, "observations: rows × obs_dim");
         ws.rows = rows;
         ws.out.resize(rows * OUT_DIM, 0.0);
         let out_w = l.main.output();
@@ -491,15 +647,22 @@ impl FlatPolicy {
                 assert_eq!(rows % n, 0, "monolithic rows come in groups of num_limbs");
                 let steps = rows / n;
                 ws.obs.clear();
-                ws.obs.extend_from_slice(obs);
+                for r in 0..rows {
+                    ws.obs.extend_from_slice(obs_row(r));
+                }
+                assert_eq!(ws.obs.len(), rows * d, "observations: rows × obs_dim");
                 ws.main.prepare(&l.main, steps);
                 let all = 0..steps;
                 forward_obs(p, &l.main, &mut ws.main, &ws.obs, n * d, &all);
-                let none = Blocks {
-                    inputs: Vec::new(),
-                    m,
-                };
-                forward_level(p, &l.main, &mut ws.main, n * d, &none, &all);
+                forward_level(
+                    p,
+                    &l.main,
+                    &mut ws.main,
+                    n * d,
+                    &Blocks::none(m),
+                    &all,
+                    out_w,
+                );
                 let last = ws.main.z.last().expect("layers");
                 ws.out.copy_from_slice(&last[..rows * OUT_DIM]);
                 return &ws.out;
@@ -508,8 +671,7 @@ impl FlatPolicy {
         }
         ws.obs.resize(rows * d, 0.0);
         for (k, &r) in ws.perm.iter().enumerate() {
-            let r = r as usize;
-            ws.obs[k * d..(k + 1) * d].copy_from_slice(&obs[r * d..(r + 1) * d]);
+            ws.obs[k * d..(k + 1) * d].copy_from_slice(obs_row(r as usize));
         }
         ws.main.prepare(&l.main, rows);
         let all = 0..rows;
@@ -517,11 +679,8 @@ impl FlatPolicy {
         match l.kind {
             PolicyKind::DgnNoMsg => {
                 forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
-                let none = Blocks {
-                    inputs: Vec::new(),
-                    m,
-                };
-                forward_level(p, &l.main, &mut ws.main, d, &none, &all);
+                // Nothing reads the output message columns.
+                forward_level(p, &l.main, &mut ws.main, d, &Blocks::none(m), &all, OUT_DIM);
             }
             PolicyKind::Dgn => {
                 forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
@@ -529,11 +688,14 @@ impl FlatPolicy {
                 ws.msg_a.resize(rows * m, 0.0);
                 for lev in (0..levels).rev() {
                     let range = ws.level(lev);
+                    // A leaf's input message is zero; a root's output message goes nowhere.
                     let blocks = Blocks {
                         inputs: vec![&ws.msg_a],
                         m,
+                        rows: Some(&ws.inner),
                     };
-                    forward_level(p, &l.main, &mut ws.main, d, &blocks, &range);
+                    let cols = if lev == 0 { OUT_DIM } else { out_w };
+                    forward_level(p, &l.main, &mut ws.main, d, &blocks, &range, cols);
                     if lev > 0 {
                         let z = ws.main.z.last().expect("layers");
                         sum_into_parents(&mut ws.msg_a, z, out_w, OUT_DIM, m, &ws.parent, range);
@@ -554,8 +716,9 @@ impl FlatPolicy {
                     let blocks = Blocks {
                         inputs: vec![&ws.msg_a],
                         m,
+                        rows: Some(&ws.inner),
                     };
-                    forward_level(p, up, &mut ws.up, d, &blocks, &range);
+                    forward_level(p, up, &mut ws.up, d, &blocks, &range, m);
                     let z = ws.up.z.last().expect("layers");
                     sum_into_parents(&mut ws.msg_a, z, m, 0, m, &ws.parent, range);
                 }
@@ -589,10 +752,7 @@ impl FlatPolicy {
         );
         assert_eq!(grads.len(), l.len, "gradient buffer: the layout's length");
         let out_w = l.main.output();
-        let none = Blocks {
-            inputs: Vec::new(),
-            m,
-        };
+        let none = Blocks::none(m);
         ws.main.transpose_weights(p, &l.main);
         if let Some(up) = &l.up {
             ws.up.transpose_weights(p, up);
@@ -609,10 +769,12 @@ impl FlatPolicy {
                     out: &mut [],
                     m,
                     acc: Accumulate::Add,
+                    rows: None,
                 },
                 &all,
+                out_w,
             );
-            weight_grads(&l.main, &ws.main, &ws.obs, n * d, &none, &all, grads);
+            weight_grads(&l.main, &ws.main, &ws.obs, n * d, &none, &all, 0, grads);
             return;
         }
         {
@@ -637,10 +799,13 @@ impl FlatPolicy {
                         out: &mut [],
                         m,
                         acc: Accumulate::Add,
+                        rows: None,
                     },
                     &all,
+                    OUT_DIM,
                 );
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &none, &all, grads);
+                // The output message columns are unread: zero gradient on every row.
+                weight_grads(&l.main, &ws.main, &ws.obs, d, &none, &all, rows, grads);
             }
             PolicyKind::Dgn => {
                 // Root first: a row's message gradient is its parent's input-message gradient.
@@ -668,39 +833,39 @@ impl FlatPolicy {
                         &l.main,
                         &mut ws.main,
                         d,
+                        // Only rows with children pass a message gradient on; a root's
+                        // message columns have none.
                         MessageGrads {
                             out: &mut [&mut ws.dmsg_a],
                             m,
                             acc: Accumulate::Overwrite,
+                            rows: Some(&ws.inner),
                         },
                         &range,
+                        if lev == 0 { OUT_DIM } else { out_w },
                     );
                 }
                 let blocks = Blocks {
                     inputs: vec![&ws.msg_a],
                     m,
+                    rows: Some(&ws.inner),
                 };
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, grads);
+                let roots = ws.level_start[1.min(levels)];
+                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, roots, grads);
             }
             PolicyKind::DgnTopDown => {
                 // Leaves first: a row's message gradient is the sum of its children's.
                 ws.top_down_backward(&l.main, d, m, false);
-                let blocks = Blocks {
-                    inputs: vec![&ws.msg_a],
-                    m,
-                };
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, grads);
+                let blocks = Blocks::dense(vec![&ws.msg_a], m);
+                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, 0, grads);
             }
             PolicyKind::DgnBoth => {
                 let up = l.up.as_ref().expect("dgn-both has an up network");
                 // The action network, leaves first: dmsg_a gets d(children's sum), dmsg_b
                 // d(parent's message), which goes back to the parent's message columns.
                 ws.top_down_backward(&l.main, d, m, true);
-                let blocks = Blocks {
-                    inputs: vec![&ws.msg_a, &ws.msg_b],
-                    m,
-                };
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, grads);
+                let blocks = Blocks::dense(vec![&ws.msg_a, &ws.msg_b], m);
+                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, 0, grads);
                 // The message network, roots' children first: a row's up message gets the
                 // gradient of its parent's children's sum (from both networks).
                 let up_last = up.layers.len() - 1;
@@ -729,8 +894,10 @@ impl FlatPolicy {
                             out: &mut [&mut ws.dmsg_a],
                             m,
                             acc: Accumulate::Add,
+                            rows: Some(&ws.inner),
                         },
                         &range,
+                        m,
                     );
                 }
                 if levels > 1 {
@@ -738,8 +905,9 @@ impl FlatPolicy {
                     let blocks = Blocks {
                         inputs: vec![&ws.msg_a],
                         m,
+                        rows: Some(&ws.inner),
                     };
-                    weight_grads(up, &ws.up, &ws.obs, d, &blocks, &below_roots, grads);
+                    weight_grads(up, &ws.up, &ws.obs, d, &blocks, &below_roots, 0, grads);
                 }
             }
             PolicyKind::Monolithic => unreachable!("handled above"),
