@@ -6,6 +6,12 @@
 //! one product per layer per level, and each weight gradient is one product over all rows
 //! after the backward pass. No autodiff
 //! graph is built; the activations are kept in a reusable [`Workspace`].
+//!
+//! Work whose result is known is left out, with the same bits (every output element is one
+//! in-order sum, and the terms left out are exact zeros or are never read): a leaf's
+//! bottom-up message input is zero, so the first layer's message columns run only over rows
+//! with children; a root's output message (and, without messages, every row's) goes
+//! nowhere, so the last layer's message columns run only over rows with parents.
 
 use std::ops::Range;
 
