@@ -4,7 +4,8 @@
 # triples): `no-links`, six loners sharing the DGN (docking off, as section 23); `triples`, the
 # DGN on two fixed triples (`dgn-static`, episode.chain_length=3); `docking`, the DGN with
 # docking (as speed-long-track.toml's long-docking variant). LIMB (optional) adds arena overrides to
-# every body and TAG names them (section 29: LIMB="'limb.max_angular_speed=3'" TAG=cap3).
+# every body and TAG names them (section 29: LIMB="'limb.max_angular_speed=3'" TAG=cap3); STEPS
+# (default 4000000) sets the budget.
 #   docs/calibration/speed-long-track-bodies.sh target/release/limbs OUT_DIR [SEED [BODIES...]]
 set -euo pipefail
 LIMBS=$(realpath "$1"); OUT=$2; SEED=${3:-0}
@@ -13,7 +14,7 @@ BODIES=("${@:-no-links triples}")
 [ ${#BODIES[@]} -eq 1 ] && read -r -a BODIES <<< "${BODIES[0]}"
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 EXTRA=${LIMB:+, $LIMB}; NAME=long${TAG:+-$TAG}
-common=(--seed "$SEED" --set total_steps=4000000 --set env.threads=1 --set eval.every_updates=50
+common=(--seed "$SEED" --set total_steps="${STEPS:-4000000}" --set env.threads=1 --set eval.every_updates=50
         --set checkpoint_every=100 --runs-dir "$OUT" --quiet)
 for body in "${BODIES[@]}"; do
   case $body in
