@@ -633,7 +633,9 @@ impl FlatPolicy {
 
     /// [`FlatPolicy::forward`] with the observations read row by row: `obs_row(r)` is row
     /// `r`'s `obs_dim` values (normalised), so that a caller holding them elsewhere (a
-    /// rollout) need not gather them into one buffer first. The same bits.
+    /// rollout) need not gather them into one buffer first. The same bits. (Never inlined,
+    /// so that a profile shows the forward pass as one function wherever it is called from.)
+    #[inline(never)]
     pub fn forward_rows<'w, 'o>(
         &self,
         obs_row: impl Fn(usize) -> &'o [f32],
