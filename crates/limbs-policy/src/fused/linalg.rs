@@ -307,7 +307,7 @@ fn gathered_on_gemm(
         out
     };
     match gather {
-        Gather::All => product(dst, a, ta, b, tb, acc, Gather::All),
+        Gather::All => unreachable!("only gathered products come here"),
         Gather::Rows(list) => {
             let a2 = rows_of(a, list);
             let n = dst.cols;
@@ -332,23 +332,19 @@ fn gathered_on_gemm(
         }
         Gather::Terms(list) => {
             let b2 = rows_of(b, list);
-            let a2 = if ta {
-                rows_of(a, list)
+            // The listed terms are rows of `a` when it is used transposed, else columns.
+            let (a2, shape) = if ta {
+                (rows_of(a, list), (list.len(), a.cols))
             } else {
                 let mut out = Vec::with_capacity(a.rows * list.len());
                 for i in 0..a.rows {
                     out.extend(list.iter().map(|&p| a.data[i * a.stride + p as usize]));
                 }
-                out
-            };
-            let a2 = if ta {
-                MatRef::new(&a2, list.len(), a.cols)
-            } else {
-                MatRef::new(&a2, a.rows, list.len())
+                (out, (a.rows, list.len()))
             };
             product(
                 dst,
-                a2,
+                MatRef::new(&a2, shape.0, shape.1),
                 ta,
                 MatRef::new(&b2, list.len(), b.cols),
                 false,

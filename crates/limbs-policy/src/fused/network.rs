@@ -124,6 +124,35 @@ impl<'a> Blocks<'a> {
     }
 }
 
+/// `dst[r] {=, +=} a[r] · b` for the rows `r` of `range`, or, with `listed`, only for the
+/// rows of `range` it lists (ascending level-order positions; the others of `dst` are left
+/// as they are). `dst` and `a` are whole row-major buffers, `b.cols` and `b.rows` wide.
+fn level_product(
+    dst: &mut [f32],
+    a: &[f32],
+    b: MatRef,
+    acc: Accumulate,
+    range: &Range<usize>,
+    listed: Option<&[u32]>,
+) {
+    let (dw, aw) = (b.cols, b.rows);
+    match listed.map(|rows| in_range(rows, range)) {
+        None => matmul(
+            MatMut::new(rows_of_mut(dst, range, dw), range.len(), dw),
+            MatRef::new(rows_of(a, range, aw), range.len(), aw),
+            b,
+            acc,
+        ),
+        Some(rows) => matmul_rows(
+            MatMut::new(dst, dst.len() / dw, dw),
+            MatRef::new(a, a.len() / aw, aw),
+            b,
+            acc,
+            rows,
+        ),
+    }
+}
+
 /// The part of the ascending list `rows` inside `range`.
 fn in_range<'a>(rows: &'a [u32], range: &Range<usize>) -> &'a [u32] {
     let lo = rows.partition_point(|&r| (r as usize) < range.start);
@@ -176,24 +205,7 @@ fn forward_level(
         for (b, msg) in blocks.inputs.iter().enumerate() {
             let w = l0.weight + (obs_in + b * m) * fo;
             let w = MatRef::new(&p[w..w + m * fo], m, fo);
-            match blocks.rows_in(range) {
-                None => matmul(
-                    MatMut::new(rows_of_mut(&mut tape.z[0], range, fo), n, fo),
-                    MatRef::new(rows_of(msg, range, m), n, m),
-                    w,
-                    Accumulate::Add,
-                ),
-                Some(rows) => {
-                    let upto = 0..range.end;
-                    matmul_rows(
-                        MatMut::new(rows_of_mut(&mut tape.z[0], &upto, fo), range.end, fo),
-                        MatRef::new(rows_of(msg, &upto, m), range.end, m),
-                        w,
-                        Accumulate::Add,
-                        rows,
-                    )
-                }
-            }
+            level_product(&mut tape.z[0], msg, w, Accumulate::Add, range, blocks.rows);
         }
         if last > 0 {
             relu(rows_of_mut(&mut tape.z[0], range, fo));
@@ -267,28 +279,7 @@ fn backward_level(
     for (b, d) in d_blocks.iter_mut().enumerate() {
         // Columns obs_in + b·m .. of W0ᵀ (fan_out × fan_in).
         let wt = MatRef::strided(&tape.wt[0][obs_in + b * m..], l0.fan_out, m, l0.fan_in);
-        match grad_rows.map(|rows| in_range(rows, range)) {
-            None => matmul(
-                MatMut::new(rows_of_mut(d, range, m), n, m),
-                MatRef::new(rows_of(&tape.dz[0], range, l0.fan_out), n, l0.fan_out),
-                wt,
-                acc,
-            ),
-            Some(rows) => {
-                let upto = 0..range.end;
-                matmul_rows(
-                    MatMut::new(rows_of_mut(d, &upto, m), range.end, m),
-                    MatRef::new(
-                        rows_of(&tape.dz[0], &upto, l0.fan_out),
-                        range.end,
-                        l0.fan_out,
-                    ),
-                    wt,
-                    acc,
-                    rows,
-                )
-            }
-        }
+        level_product(d, &tape.dz[0], wt, acc, range, grad_rows);
     }
 }
 
@@ -419,6 +410,11 @@ impl Workspace {
 
     fn levels(&self) -> usize {
         self.level_start.len() - 1
+    }
+
+    /// The number of roots: level 0 is `0..roots()`, the rows below them `roots()..rows`.
+    fn roots(&self) -> usize {
+        self.level_start[1.min(self.levels())]
     }
 
     /// The action network's top-down pass, roots first: each row's
@@ -717,7 +713,7 @@ impl FlatPolicy {
                 // Bottom-up: msg_a[p] is the sum of p's children's up messages.
                 ws.msg_a.clear();
                 ws.msg_a.resize(rows * m, 0.0);
-                let below_roots = ws.level_start[1.min(levels)]..rows;
+                let below_roots = ws.roots()..rows;
                 forward_obs(p, up, &mut ws.up, &ws.obs, d, &below_roots);
                 for lev in (1..levels).rev() {
                     let range = ws.level(lev);
@@ -858,8 +854,16 @@ impl FlatPolicy {
                     m,
                     rows: Some(&ws.inner),
                 };
-                let roots = ws.level_start[1.min(levels)];
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, roots, grads);
+                weight_grads(
+                    &l.main,
+                    &ws.main,
+                    &ws.obs,
+                    d,
+                    &blocks,
+                    &all,
+                    ws.roots(),
+                    grads,
+                );
             }
             PolicyKind::DgnTopDown => {
                 // Leaves first: a row's message gradient is the sum of its children's.
@@ -909,7 +913,7 @@ impl FlatPolicy {
                     );
                 }
                 if levels > 1 {
-                    let below_roots = ws.level_start[1]..rows;
+                    let below_roots = ws.roots()..rows;
                     let blocks = Blocks {
                         inputs: vec![&ws.msg_a],
                         m,
