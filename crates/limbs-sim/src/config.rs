@@ -77,6 +77,21 @@ pub enum Actuation {
     Joint,
 }
 
+/// The frame of a limb's vector observations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SensorFrame {
+    /// The world frame (the default; every shipped model): velocities, angular velocity and
+    /// the link-target vector in world axes, the orientation as a quaternion.
+    #[default]
+    World,
+    /// The limb's own frame (egocentric): velocity, angular velocity and the link-target
+    /// vector rotated into the limb's axes, and the orientation slot holding the world's +Z
+    /// (up) in the limb's axes, then 0, so that "turn your axis to vertical" is linear in the
+    /// observation. Position and height grid stay in the world frame.
+    Limb,
+}
+
 /// Geometry, mass and actuation of every limb.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -129,6 +144,9 @@ pub struct LimbConfig {
     pub height_grid_spacing: f32,
     /// Torque model, `"self"` (the paper) or `"joint"`. Default `"self"`.
     pub actuation: Actuation,
+    /// Frame of the vector observations, `"world"` or `"limb"` ([`SensorFrame`]; the
+    /// layout and size are the same). Default `"world"`. A calibration lever (issue 13).
+    pub sensor_frame: SensorFrame,
 }
 
 impl Default for LimbConfig {
@@ -150,6 +168,7 @@ impl Default for LimbConfig {
             link_sensor_range: 1.33,
             height_grid_spacing: 0.25,
             actuation: Actuation::SelfTorque,
+            sensor_frame: SensorFrame::World,
         }
     }
 }
@@ -274,6 +293,16 @@ pub struct EpisodeConfig {
     /// the spawn square like single limbs, so that several fixed bodies share one arena (1:
     /// every limb alone). Valid: 0..=256.
     pub chain_length: usize,
+    /// Most control steps of the scripted raise run on a chain start before the episode
+    /// begins: each episode that starts as one chain (`chain`, or a `start_as_chain` draw)
+    /// draws k uniformly in `0..=start_raise_steps` and begins from the chain after k steps
+    /// of [`crate::controllers::UprightController`] (which stands a six-chain in about 250 steps), so the
+    /// policy meets every stage of a tower being raised. Those steps are not part of the
+    /// episode (no reward, no length, no observation). Default 0 (no draw, no steps: streams
+    /// are those of a config without it). Valid: 0..=5000, and only with `chain_length` 0
+    /// (the scripted law raises one chain). A reverse-curriculum lever of the calibration
+    /// study (issue 13).
+    pub start_raise_steps: usize,
 }
 
 impl Default for EpisodeConfig {
@@ -286,6 +315,7 @@ impl Default for EpisodeConfig {
             spawn_clearance: 0.02,
             start_as_chain: 0.0,
             chain_length: 0,
+            start_raise_steps: 0,
         }
     }
 }
@@ -460,6 +490,18 @@ impl EnvConfig {
             "episode.chain_length",
             e.chain_length,
             "an integer in 0..=256 (0: one chain of all limbs)",
+        )?;
+        check(
+            e.start_raise_steps <= 5000,
+            "episode.start_raise_steps",
+            e.start_raise_steps,
+            "an integer in 0..=5000",
+        )?;
+        check(
+            e.start_raise_steps == 0 || e.chain_length == 0,
+            "episode.start_raise_steps",
+            e.start_raise_steps,
+            "0 when episode.chain_length is not 0 (the scripted law raises one chain)",
         )?;
         Ok(())
     }

@@ -5,7 +5,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::env::{Env, LimbAction};
-use crate::limb::LimbState;
+use crate::limb::{cross, LimbState};
 
 /// A policy that picks every limb's action from the environment's state: a hand-written
 /// controller here, or a trained agent (`limbs_policy::Agent`). [`crate::evaluation`] and
@@ -128,29 +128,6 @@ impl Default for UprightController {
     }
 }
 
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-/// Rotates a world vector into the limb frame (by the conjugate of the limb's quaternion).
-fn world_to_local(s: &LimbState, v: [f32; 3]) -> [f32; 3] {
-    let [x, y, z, w] = s.orientation;
-    let q = [-x, -y, -z];
-    // v' = v + 2w(q×v) + 2 q×(q×v) with w the scalar part of the conjugate.
-    let t = cross(q, v);
-    let t = [2.0 * t[0], 2.0 * t[1], 2.0 * t[2]];
-    let u = cross(q, t);
-    [
-        v[0] + w * t[0] + u[0],
-        v[1] + w * t[1] + u[1],
-        v[2] + w * t[2] + u[2],
-    ]
-}
-
 impl UprightController {
     /// World-frame torque (N·m) that turns `s` towards `target` (a unit vector).
     pub fn torque_towards(&self, s: &LimbState, target: [f32; 3]) -> [f32; 3] {
@@ -207,7 +184,7 @@ impl Controller for UprightController {
                 None => [0.0, 0.0, 1.0],
             };
             let t = self.torque_towards(&states[i], target);
-            let local = world_to_local(&states[i], t);
+            let local = states[i].to_limb_frame(t);
             actions[i] = LimbAction {
                 torque: [local[0] / max, local[1] / max, 0.0],
                 link: false,

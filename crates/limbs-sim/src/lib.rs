@@ -43,8 +43,8 @@ pub mod vec_env;
 pub mod wind;
 
 pub use config::{
-    Actuation, EnvConfig, EpisodeConfig, LimbConfig, Morphology, Task, UnlinkContacts, WaterConfig,
-    WindConfig, WorldConfig,
+    Actuation, EnvConfig, EpisodeConfig, LimbConfig, Morphology, SensorFrame, Task, UnlinkContacts,
+    WaterConfig, WindConfig, WorldConfig,
 };
 pub use controllers::Controller;
 pub use env::{Env, EpisodeStats, LimbAction, RngState, StepOutcome};

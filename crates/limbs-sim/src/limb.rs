@@ -34,6 +34,22 @@ impl LimbState {
         ]
     }
 
+    /// `v` (a world-frame vector) in the limb's frame: rotated by the conjugate of
+    /// `orientation`.
+    pub fn to_limb_frame(&self, v: [f32; 3]) -> [f32; 3] {
+        let [x, y, z, w] = self.orientation;
+        let q = [-x, -y, -z];
+        // v' = v + 2w(q×v) + 2 q×(q×v), with w the scalar part of the conjugate.
+        let t = cross(q, v);
+        let t = [2.0 * t[0], 2.0 * t[1], 2.0 * t[2]];
+        let u = cross(q, t);
+        [
+            v[0] + w * t[0] + u[0],
+            v[1] + w * t[1] + u[1],
+            v[2] + w * t[2] + u[2],
+        ]
+    }
+
     /// Highest point (m, world Z) of the capsule of the given half segment and radius.
     pub fn top(&self, half_segment: f32, radius: f32) -> f32 {
         self.position[2] + half_segment * self.axis()[2].abs() + radius
@@ -132,6 +148,15 @@ pub fn segment_segment_distance(p1: [f32; 3], q1: [f32; 3], p2: [f32; 3], q2: [f
     let c1 = [p1[0] + d1[0] * s, p1[1] + d1[1] * s, p1[2] + d1[2] * s];
     let c2 = [p2[0] + d2[0] * t, p2[1] + d2[1] * t, p2[2] + d2[2] * t];
     dist2(c1, c2).sqrt()
+}
+
+/// Cross product `a × b`.
+pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[cfg(test)]

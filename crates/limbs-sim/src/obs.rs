@@ -12,6 +12,10 @@
 //! | [`CHILD_TOUCH`] | 3 | child-end touch, one-hot (floor, another limb, nothing) | — |
 //! | [`HEIGHT_GRID`] | 81 | ground heights on a 9×9 world-aligned grid centred on the limb's centre projection, rows along +Y, columns along +X, spacing `limb.height_grid_spacing` | m, world Z |
 //!
+//! With `limb.sensor_frame = "limb"` ([`crate::SensorFrame::Limb`]) the velocity, angular
+//! velocity and link-target vectors are in the limb's frame instead, and the orientation slot
+//! holds the world's +Z in the limb's frame followed by 0 (same offsets, same size).
+//!
 //! [`OBS_DIM`] = 104. Non-finite values never appear (the guard rails end the episode first).
 
 /// Offset of the centre of mass.

@@ -824,6 +824,85 @@ fn start_as_chain_starts_dynamic_episodes_linked_and_lets_them_unlink() {
 }
 
 #[test]
+fn start_raise_steps_starts_chains_at_a_stage_of_the_scripted_raise() {
+    // The highest point of the arena (m) and the episode's bookkeeping right after a reset.
+    let start = |env: &Env| {
+        let top = env
+            .limb_states()
+            .iter()
+            .map(|s| s.position[2] + 0.5 * s.axis()[2].abs())
+            .fold(f32::MIN, f32::max);
+        (
+            top,
+            env.episode_stats().length,
+            env.rewards().iter().any(|&r| r != 0.0),
+        )
+    };
+    let mut cfg = flat(6);
+    cfg.episode.start_as_chain = 1.0;
+    // Without it every chain starts lying (the section-25 start).
+    let mut env = Env::new(cfg.clone(), 5).unwrap();
+    for _ in 0..10 {
+        env.reset(None);
+        assert!(
+            start(&env).0 < 0.3,
+            "a lying chain's top is {} m",
+            start(&env).0
+        );
+    }
+    // With it the chain starts somewhere between lying and standing, never inside an
+    // episode's bookkeeping, and the same seed draws the same stages.
+    cfg.episode.start_raise_steps = 300;
+    let tops = |cfg: &EnvConfig, seed| {
+        let mut env = Env::new(cfg.clone(), seed).unwrap();
+        (0..12)
+            .map(|_| {
+                env.reset(None);
+                let (top, length, rewarded) = start(&env);
+                assert_eq!(length, 0, "the raise's steps are not the episode's");
+                assert!(!rewarded, "no reward before the first step");
+                for k in 1..6 {
+                    assert_eq!(env.graph().parent(k), Some(k - 1), "limb {k} still docked");
+                }
+                top
+            })
+            .collect::<Vec<f32>>()
+    };
+    let first = tops(&cfg, 5);
+    assert_eq!(first, tops(&cfg, 5));
+    let lying = first.iter().filter(|&&t| t < 0.5).count();
+    let tall = first.iter().filter(|&&t| t > 3.0).count();
+    assert!(lying < 12 && tall > 0, "tops after the raise: {first:?}");
+    // An episode shorter than the raise does not cut the raise short.
+    cfg.episode.max_steps = 10;
+    assert_eq!(tops(&cfg, 5), first);
+    cfg.episode.max_steps = EnvConfig::default().episode.max_steps;
+    // The episode goes on from there as usual.
+    let mut env = Env::new(cfg.clone(), 5).unwrap();
+    let out = env.step(&idle(6)).unwrap();
+    assert!(!out.terminated && !out.truncated);
+    assert_eq!(env.episode_stats().length, 1);
+
+    // Out of range, or with several chains: errors naming the field.
+    cfg.episode.start_raise_steps = 6000;
+    let err = Env::new(cfg.clone(), 0)
+        .err()
+        .expect("rejected")
+        .to_string();
+    assert!(
+        err.contains("episode.start_raise_steps") && err.contains("5000"),
+        "{err}"
+    );
+    cfg.episode.start_raise_steps = 100;
+    cfg.episode.chain_length = 2;
+    let err = Env::new(cfg, 0).err().expect("rejected").to_string();
+    assert!(
+        err.contains("episode.start_raise_steps") && err.contains("chain_length"),
+        "{err}"
+    );
+}
+
+#[test]
 fn chain_length_puts_several_fixed_chains_in_one_arena() {
     let mut cfg = flat(7);
     cfg.episode.morphology = Morphology::Chain;
@@ -876,4 +955,85 @@ fn chain_length_puts_several_fixed_chains_in_one_arena() {
     cfg.episode.chain_length = 300;
     let err = Env::new(cfg, 0).err().expect("rejected").to_string();
     assert!(err.contains("episode.chain_length"), "{err}");
+}
+
+#[test]
+fn limb_sensor_frame_rotates_the_vector_observations_into_the_limb() {
+    let world_cfg = flat(4);
+    let mut limb_cfg = world_cfg.clone();
+    limb_cfg.limb.sensor_frame = SensorFrame::Limb;
+    let mut world = Env::new(world_cfg, 9).unwrap();
+    let mut limb = Env::new(limb_cfg, 9).unwrap();
+    let mut random = RandomController::new(4);
+    let mut actions = idle(4);
+    let mut targets_seen = 0;
+    for _ in 0..60 {
+        random.act(&world, &mut actions);
+        world.step(&actions).unwrap();
+        limb.step(&actions).unwrap();
+        // The observations do not touch the physics: the same states in both arenas.
+        assert_eq!(world.limb_states(), limb.limb_states());
+        for (i, s) in world.limb_states().iter().enumerate() {
+            let (w, l) = (
+                &world.observations()[i * OBS_DIM..(i + 1) * OBS_DIM],
+                &limb.observations()[i * OBS_DIM..(i + 1) * OBS_DIM],
+            );
+            // Rᵀ v, with R the rotation matrix of the limb's quaternion (limb to world).
+            let [x, y, z, q] = s.orientation;
+            let r = [
+                [
+                    1.0 - 2.0 * (y * y + z * z),
+                    2.0 * (x * y - q * z),
+                    2.0 * (x * z + q * y),
+                ],
+                [
+                    2.0 * (x * y + q * z),
+                    1.0 - 2.0 * (x * x + z * z),
+                    2.0 * (y * z - q * x),
+                ],
+                [
+                    2.0 * (x * z - q * y),
+                    2.0 * (y * z + q * x),
+                    1.0 - 2.0 * (x * x + y * y),
+                ],
+            ];
+            let local = |v: &[f32]| -> [f32; 3] {
+                std::array::from_fn(|c| (0..3).map(|j| r[j][c] * v[j]).sum())
+            };
+            let close = |a: &[f32], b: [f32; 3], what: &str| {
+                for k in 0..3 {
+                    assert!(
+                        (a[k] - b[k]).abs() < 1e-4,
+                        "limb {i} {what}: {a:?} vs {b:?}"
+                    );
+                }
+            };
+            let at = |o: &[f32], k: usize| o[k..k + 3].to_vec();
+            close(
+                &at(l, obs::LINEAR_VELOCITY),
+                local(&at(w, obs::LINEAR_VELOCITY)),
+                "velocity",
+            );
+            close(
+                &at(l, obs::ANGULAR_VELOCITY),
+                local(&at(w, obs::ANGULAR_VELOCITY)),
+                "angular velocity",
+            );
+            close(
+                &at(l, obs::LINK_TARGET),
+                local(&at(w, obs::LINK_TARGET)),
+                "link target",
+            );
+            close(&at(l, obs::ORIENTATION), local(&[0.0, 0.0, 1.0]), "up");
+            assert_eq!(l[obs::ORIENTATION + 3], 0.0);
+            targets_seen += (w[obs::LINK_TARGET_FOUND] == 1.0) as usize;
+            // Position, flags, touches and the height grid are the same in both frames.
+            assert_eq!(
+                w[obs::POSITION..obs::LINEAR_VELOCITY],
+                l[obs::POSITION..obs::LINEAR_VELOCITY]
+            );
+            assert_eq!(w[obs::LINK_TARGET_FOUND..], l[obs::LINK_TARGET_FOUND..]);
+        }
+    }
+    assert!(targets_seen > 0, "some link target was in range");
 }

@@ -42,6 +42,10 @@ pub struct PpoConfig {
     pub gae_lambda: f64,
     /// Entropy coefficient. Default 0.01 (the paper).
     pub ent_coef: f64,
+    /// Decay the entropy coefficient linearly to 0 over the run, as `lr_decay` does the
+    /// learning rate (update k of K uses `ent_coef · (1 − (k−1)/K)`). Default false (the
+    /// paper's constant coefficient; every shipped run).
+    pub ent_coef_decay: bool,
     /// Value-loss coefficient. Default 0.5.
     pub vf_coef: f64,
     /// Surrogate clip ε. Default 0.2.
@@ -62,6 +66,20 @@ pub struct PpoConfig {
     pub normalize_advantages: bool,
     /// Divide rewards by the running std of the discounted return. Default true.
     pub scale_rewards: bool,
+    /// Upper bound on the torque log-standard-deviations (`policy.log_std`, natural log of
+    /// the std in units of the torque limit), enforced after every optimiser step. Actions
+    /// are clamped to [−1, 1] in the arena, so beyond about 1 a wider Gaussian costs the
+    /// return nothing while the entropy bonus keeps paying for it, and without a bound the
+    /// std grows without limit (the shipped stand-up DGNs end at 17-140 on the bending axes).
+    /// Default `inf` (no bound: the configs of every shipped run). Valid: [−10, 5] or `inf`.
+    /// (JSON, as in a checkpoint's metadata, writes `inf` as `null`, read back as `inf`.)
+    #[serde(deserialize_with = "f32_or_inf_if_null")]
+    pub max_log_std: f32,
+}
+
+/// Reads an `f32`, taking `null` (how `serde_json` writes a non-finite float) for `inf`.
+fn f32_or_inf_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::INFINITY))
 }
 
 impl Default for PpoConfig {
@@ -74,6 +92,7 @@ impl Default for PpoConfig {
             gamma: 0.995,
             gae_lambda: 0.95,
             ent_coef: 0.01,
+            ent_coef_decay: false,
             vf_coef: 0.5,
             clip: 0.2,
             clip_value: true,
@@ -84,6 +103,7 @@ impl Default for PpoConfig {
             advantages: AdvantageMode::PerLimb,
             normalize_advantages: true,
             scale_rewards: true,
+            max_log_std: f32::INFINITY,
         }
     }
 }
@@ -338,6 +358,19 @@ impl TrainConfig {
         ] {
             check(v.is_finite() && v >= 0.0, f, v, "a finite number >= 0")?;
         }
+        let m = p.max_log_std;
+        check(
+            m == f32::INFINITY || (-10.0..=5.0).contains(&m),
+            "ppo.max_log_std",
+            m,
+            "a number in [-10, 5] (natural log of a std in torque limits), or inf (no bound)",
+        )?;
+        check(
+            self.policy.init_log_std <= m,
+            "policy.init_log_std",
+            self.policy.init_log_std,
+            &format!("at most ppo.max_log_std = {m}"),
+        )?;
         check(p.epochs >= 1, "ppo.epochs", p.epochs, "an integer >= 1")?;
         let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
         check(

@@ -295,6 +295,11 @@ pub fn update(
                     finish(0, &mut grads);
                     optim.step(lr, &mut policy.values, &mut grads);
                 }
+                if cfg.max_log_std < f32::INFINITY {
+                    for v in &mut policy.values[log_std..log_std + 3] {
+                        *v = v.min(cfg.max_log_std);
+                    }
+                }
                 let (rows, ratios) = (counts.rows as f64, counts.ratios as f64);
                 stats.policy_loss += sums.policy / ratios;
                 stats.value_loss += sums.value / rows;

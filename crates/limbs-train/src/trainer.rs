@@ -23,7 +23,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta};
-use crate::config::TrainConfig;
+use crate::config::{PpoConfig, TrainConfig};
 use crate::metrics::{EvalRow, Log, UpdateRow};
 use crate::optim::RmsProp;
 use crate::reward_scale::RewardScaler;
@@ -412,11 +412,21 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             } else {
                 cfg.ppo.lr
             };
+            let decayed;
+            let ppo_cfg = if cfg.ppo.ent_coef_decay {
+                decayed = PpoConfig {
+                    ent_coef: cfg.ppo.ent_coef * frac,
+                    ..cfg.ppo.clone()
+                };
+                &decayed
+            } else {
+                &cfg.ppo
+            };
             let stats = ppo::update(
                 &mut policy,
                 &mut optim,
                 &ro,
-                &cfg.ppo,
+                ppo_cfg,
                 lr,
                 &mut shuffle_rng,
                 pool.as_deref(),

@@ -190,3 +190,42 @@ fn a_recycled_rollout_is_refilled_exactly_as_a_fresh_one() {
     assert_eq!(ra.last_value, rb.last_value);
     assert_eq!(ra.finished.len(), rb.finished.len());
 }
+
+/// `ppo.max_log_std` holds the torque log-stds at the bound however hard the entropy bonus
+/// pushes; without it they rise past it.
+#[test]
+fn max_log_std_bounds_the_torque_log_std_after_every_step() {
+    let (policy, ro) = rollout(PolicyKind::Dgn);
+    let s = policy.layout.log_std;
+    let run = |max_log_std: f32| {
+        // An entropy bonus far above the default, so that the log-stds rise at once.
+        let cfg = PpoConfig {
+            minibatches: 4,
+            epochs: 2,
+            ent_coef: 10.0,
+            max_log_std,
+            ..PpoConfig::default()
+        };
+        let mut p = policy.clone();
+        let mut optim = RmsProp::new(&cfg, &p.layout);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        ppo::update(&mut p, &mut optim, &ro, &cfg, 3e-3, &mut rng, None);
+        p.values
+    };
+    let init = policy.values[s..s + 3].to_vec();
+    assert!(
+        init.iter().all(|&v| v == -0.5),
+        "default init_log_std: {init:?}"
+    );
+    let free = run(f32::INFINITY);
+    assert!(
+        free[s..s + 3].iter().all(|&v| v > -0.45),
+        "unbounded, the log-stds rise past the bound: {:?}",
+        &free[s..s + 3]
+    );
+    let bounded = run(-0.45);
+    assert_eq!(bounded[s..s + 3], [-0.45; 3], "held at the bound");
+    // The rest of the first step is the same; later steps see a narrower policy, so only
+    // the log-stds are compared exactly and the other weights must simply have moved.
+    assert_ne!(bounded[..s], policy.values[..s]);
+}

@@ -310,3 +310,55 @@ fn a_config_may_not_name_the_network_twice_or_set_the_body_by_override() {
         "{text}"
     );
 }
+
+/// `ppo.ent_coef_decay` scales the entropy bonus by the same linear factor as `lr_decay`:
+/// the first update (factor 1) is the constant coefficient's bit for bit, later ones are not,
+/// and a zero coefficient decays to the same run.
+#[test]
+fn entropy_coefficient_decay_starts_at_the_coefficient_and_then_departs() {
+    let tmp = std::env::temp_dir().join(format!("limbs-ent-decay-test-{}", std::process::id()));
+    std::fs::remove_dir_all(&tmp).ok();
+    let run = |name: &str, extra: &[&str]| -> Vec<serde_json::Value> {
+        let mut sets: Vec<String> = [
+            "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]",
+            "env.num_envs=4",
+            "ppo.steps_per_update=256",
+            "ppo.minibatches=4",
+            "ppo.epochs=2",
+            "total_steps=768",
+            "eval.every_updates=0",
+            "checkpoint_every=100",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        sets.push(format!("name={name}"));
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        let cfg = TrainConfig::default().with_overrides(&sets).unwrap();
+        train(cfg, &opts(&tmp)).unwrap();
+        std::fs::read_to_string(tmp.join(name).join("metrics.jsonl"))
+            .unwrap()
+            .lines()
+            .map(|l| {
+                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+                v.as_object_mut().unwrap().remove("sps");
+                v
+            })
+            .collect()
+    };
+    let constant = run("constant", &["ppo.ent_coef=0.5"]);
+    let decayed = run("decayed", &["ppo.ent_coef=0.5", "ppo.ent_coef_decay=true"]);
+    assert_eq!(constant.len(), 3);
+    assert_eq!(
+        constant[0], decayed[0],
+        "update 1 uses the whole coefficient"
+    );
+    assert_ne!(constant[1], decayed[1], "update 2 uses two thirds of it");
+    let zero = run("zero", &["ppo.ent_coef=0"]);
+    let zero_decayed = run(
+        "zero-decayed",
+        &["ppo.ent_coef=0", "ppo.ent_coef_decay=true"],
+    );
+    assert_eq!(zero, zero_decayed);
+    std::fs::remove_dir_all(&tmp).ok();
+}

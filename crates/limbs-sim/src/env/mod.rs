@@ -37,8 +37,9 @@ use rand_chacha::ChaCha8Rng;
 use rapier3d::math::{Rotation, Vector};
 use rapier3d::prelude::*;
 
-use crate::config::{Actuation, EnvConfig, Morphology, Task, UnlinkContacts};
+use crate::config::{Actuation, EnvConfig, Morphology, SensorFrame, Task, UnlinkContacts};
 use crate::contacts::ContactExclusions;
+use crate::controllers::{Controller, UprightController};
 use crate::error::{SimError, SimResult};
 use crate::graph::AssemblyGraph;
 use crate::limb::{dist2, point_segment_distance, segment_segment_distance, LimbState};
@@ -217,9 +218,36 @@ impl Env {
         self.done = false;
         self.read_states();
         self.update_touches();
+        if as_chain && self.cfg.episode.start_raise_steps > 0 {
+            let k = self
+                .rng
+                .random_range(0..=self.cfg.episode.start_raise_steps);
+            self.raise_before_start(k);
+        }
+        self.stats = EpisodeStats::default();
+        self.done = false;
         self.rewards.iter_mut().for_each(|r| *r = 0.0);
         self.write_observations();
         self.update_assembly_stats();
+    }
+
+    /// Runs `steps` control steps of the scripted raise ([`UprightController`]) on the chain
+    /// just spawned, before the episode begins (`episode.start_raise_steps`), however short
+    /// `episode.max_steps` is; stops early if the guard rails fire. The caller then clears
+    /// the episode's stats and rewards.
+    fn raise_before_start(&mut self, steps: usize) {
+        let mut controller = UprightController::default();
+        let mut actions = vec![LimbAction::default(); self.bodies.len()];
+        for _ in 0..steps {
+            controller.act(self, &mut actions);
+            // Not the episode's steps: they never count towards `episode.max_steps`.
+            self.stats.length = 0;
+            self.done = false;
+            match self.step(&actions) {
+                Ok(out) if !out.unstable => {}
+                _ => break,
+            }
+        }
     }
 
     /// The state of the random stream when the current episode began: with the actions taken

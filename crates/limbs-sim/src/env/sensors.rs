@@ -108,17 +108,29 @@ impl Env {
             let s = self.states[i];
             let target = self.nearest_linkable(i, f32::INFINITY);
             let o = &mut self.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let limb_frame = l.sensor_frame == SensorFrame::Limb;
+            let frame = |v: [f32; 3]| if limb_frame { s.to_limb_frame(v) } else { v };
             o[obs::POSITION..obs::POSITION + 3].copy_from_slice(&s.position);
-            o[obs::LINEAR_VELOCITY..obs::LINEAR_VELOCITY + 3].copy_from_slice(&s.linear_velocity);
-            o[obs::ORIENTATION..obs::ORIENTATION + 4].copy_from_slice(&s.orientation);
+            o[obs::LINEAR_VELOCITY..obs::LINEAR_VELOCITY + 3]
+                .copy_from_slice(&frame(s.linear_velocity));
+            if limb_frame {
+                let up = s.to_limb_frame([0.0, 0.0, 1.0]);
+                o[obs::ORIENTATION..obs::ORIENTATION + 4]
+                    .copy_from_slice(&[up[0], up[1], up[2], 0.0]);
+            } else {
+                o[obs::ORIENTATION..obs::ORIENTATION + 4].copy_from_slice(&s.orientation);
+            }
             o[obs::ANGULAR_VELOCITY..obs::ANGULAR_VELOCITY + 3]
-                .copy_from_slice(&s.angular_velocity);
+                .copy_from_slice(&frame(s.angular_velocity));
             match target {
                 Some((j, d2)) if d2 <= sense2 => {
                     let c = self.states[j].child_end;
-                    for k in 0..3 {
-                        o[obs::LINK_TARGET + k] = c[k] - s.parent_end[k];
-                    }
+                    let d = frame([
+                        c[0] - s.parent_end[0],
+                        c[1] - s.parent_end[1],
+                        c[2] - s.parent_end[2],
+                    ]);
+                    o[obs::LINK_TARGET..obs::LINK_TARGET + 3].copy_from_slice(&d);
                     o[obs::LINK_TARGET_FOUND] = 1.0;
                 }
                 _ => {
