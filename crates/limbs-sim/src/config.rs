@@ -145,7 +145,8 @@ pub struct LimbConfig {
     /// Torque model, `"self"` (the paper) or `"joint"`. Default `"self"`.
     pub actuation: Actuation,
     /// Frame of the vector observations, `"world"` or `"limb"` ([`SensorFrame`]; the
-    /// layout and size are the same). Default `"world"`. A calibration lever (issue 13).
+    /// layout and size are the same). Default `"world"`. No heading in `"limb"`: a stand-up lever
+    /// (issue 13, docs/calibration.md sections 39-40).
     pub sensor_frame: SensorFrame,
 }
 
