@@ -36,6 +36,22 @@ fn rollout(kind: PolicyKind) -> (FlatPolicy, Rollout) {
     (policy, c.collect(24).unwrap())
 }
 
+/// One `ppo::update` (learning rate `lr`, shuffle seed 5) of a copy of `policy` on `ro` from a
+/// fresh optimiser: the updated policy, the optimiser and the update's stats.
+fn updated(
+    policy: &FlatPolicy,
+    ro: &Rollout,
+    cfg: &PpoConfig,
+    lr: f64,
+    pool: Option<&rayon::ThreadPool>,
+) -> (FlatPolicy, RmsProp, ppo::UpdateStats) {
+    let mut p = policy.clone();
+    let mut optim = RmsProp::new(cfg, &p.layout);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let stats = ppo::update(&mut p, &mut optim, ro, cfg, lr, &mut rng, pool);
+    (p, optim, stats)
+}
+
 #[test]
 fn the_update_is_the_same_bit_for_bit_on_one_thread_and_on_two() {
     for kind in [PolicyKind::Dgn, PolicyKind::DgnBoth, PolicyKind::Monolithic] {
@@ -46,10 +62,7 @@ fn the_update_is_the_same_bit_for_bit_on_one_thread_and_on_two() {
             ..PpoConfig::default()
         };
         let run = |pool: Option<&rayon::ThreadPool>| {
-            let mut p = policy.clone();
-            let mut optim = RmsProp::new(&cfg, &p.layout);
-            let mut rng = ChaCha8Rng::seed_from_u64(5);
-            let stats = ppo::update(&mut p, &mut optim, &ro, &cfg, 3e-4, &mut rng, pool);
+            let (p, optim, stats) = updated(&policy, &ro, &cfg, 3e-4, pool);
             (p.values, optim.square_avg, format!("{stats:?}"))
         };
         let one = run(None);
@@ -206,11 +219,7 @@ fn max_log_std_bounds_the_torque_log_std_after_every_step() {
             max_log_std,
             ..PpoConfig::default()
         };
-        let mut p = policy.clone();
-        let mut optim = RmsProp::new(&cfg, &p.layout);
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        ppo::update(&mut p, &mut optim, &ro, &cfg, 3e-3, &mut rng, None);
-        p.values
+        updated(&policy, &ro, &cfg, 3e-3, None).0.values
     };
     let init = policy.values[s..s + 3].to_vec();
     assert!(

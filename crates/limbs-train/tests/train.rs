@@ -35,6 +35,39 @@ fn opts(dir: &std::path::Path) -> RunOptions {
     }
 }
 
+/// Three limbs in 150-step episodes, 4 arenas, 256 env steps per update in 4 minibatches and 2
+/// epochs, no periodic checkpoint: the small run of the resume and entropy-decay tests, with
+/// `extra` overrides on top.
+fn three_limbs(extra: &[&str]) -> TrainConfig {
+    let mut sets: Vec<String> = [
+        "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]",
+        "env.num_envs=4",
+        "ppo.steps_per_update=256",
+        "ppo.minibatches=4",
+        "ppo.epochs=2",
+        "checkpoint_every=100",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    sets.extend(extra.iter().map(|s| s.to_string()));
+    TrainConfig::default().with_overrides(&sets).unwrap()
+}
+
+/// The rows of a run folder's `<stem>.jsonl` (`metrics` or `eval`), without the wall-clock
+/// `sps`, for comparing runs.
+fn jsonl_rows(run: &std::path::Path, stem: &str) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run.join(format!("{stem}.jsonl")))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            v.as_object_mut().unwrap().remove("sps");
+            v
+        })
+        .collect()
+}
+
 #[test]
 fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     let tmp = std::env::temp_dir().join(format!("limbs-train-test-{}", std::process::id()));
@@ -98,20 +131,12 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
 fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let tmp = std::env::temp_dir().join(format!("limbs-resume-test-{}", std::process::id()));
     std::fs::remove_dir_all(&tmp).ok();
-    let cfg = TrainConfig::default()
-        .with_overrides(&[
-            "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]".into(),
-            "env.num_envs=4".into(),
-            "ppo.steps_per_update=256".into(),
-            "ppo.minibatches=4".into(),
-            "ppo.epochs=2".into(),
-            "total_steps=1536".into(),
-            "eval.every_updates=2".into(),
-            "eval.episodes=2".into(),
-            "eval.steps=50".into(),
-            "checkpoint_every=100".into(),
-        ])
-        .unwrap();
+    let cfg = three_limbs(&[
+        "total_steps=1536",
+        "eval.every_updates=2",
+        "eval.episodes=2",
+        "eval.steps=50",
+    ]);
     let whole = TrainConfig {
         name: "whole".into(),
         ..cfg.clone()
@@ -137,17 +162,7 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     // Episodes of 150 steps over 64-step collections: arenas are mid-episode at the stop.
     resume(&tmp.join(&split.name), &opts(&tmp)).unwrap();
 
-    let rows = |run: &str, stem: &str| -> Vec<serde_json::Value> {
-        std::fs::read_to_string(tmp.join(run).join(format!("{stem}.jsonl")))
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("sps");
-                v
-            })
-            .collect()
-    };
+    let rows = |run: &str, stem: &str| jsonl_rows(&tmp.join(run), stem);
     let (a, b) = (rows("whole", "metrics"), rows("split", "metrics"));
     assert_eq!(a.len(), 6);
     assert_eq!(a, b, "metrics differ after resuming");
@@ -319,32 +334,12 @@ fn entropy_coefficient_decay_starts_at_the_coefficient_and_then_departs() {
     let tmp = std::env::temp_dir().join(format!("limbs-ent-decay-test-{}", std::process::id()));
     std::fs::remove_dir_all(&tmp).ok();
     let run = |name: &str, extra: &[&str]| -> Vec<serde_json::Value> {
-        let mut sets: Vec<String> = [
-            "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\"]",
-            "env.num_envs=4",
-            "ppo.steps_per_update=256",
-            "ppo.minibatches=4",
-            "ppo.epochs=2",
-            "total_steps=768",
-            "eval.every_updates=0",
-            "checkpoint_every=100",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-        sets.push(format!("name={name}"));
-        sets.extend(extra.iter().map(|s| s.to_string()));
-        let cfg = TrainConfig::default().with_overrides(&sets).unwrap();
+        let cfg = TrainConfig {
+            name: name.into(),
+            ..three_limbs(&[&["total_steps=768", "eval.every_updates=0"], extra].concat())
+        };
         train(cfg, &opts(&tmp)).unwrap();
-        std::fs::read_to_string(tmp.join(name).join("metrics.jsonl"))
-            .unwrap()
-            .lines()
-            .map(|l| {
-                let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
-                v.as_object_mut().unwrap().remove("sps");
-                v
-            })
-            .collect()
+        jsonl_rows(&tmp.join(name), "metrics")
     };
     let constant = run("constant", &["ppo.ent_coef=0.5"]);
     let decayed = run("decayed", &["ppo.ent_coef=0.5", "ppo.ent_coef_decay=true"]);

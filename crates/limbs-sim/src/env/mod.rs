@@ -214,8 +214,6 @@ impl Env {
                 self.graph.link(k - 1, k);
             }
         }
-        self.stats = EpisodeStats::default();
-        self.done = false;
         self.read_states();
         self.update_touches();
         if as_chain && self.cfg.episode.start_raise_steps > 0 {

@@ -104,11 +104,11 @@ impl Env {
         let l = &self.cfg.limb;
         let sense2 = (l.link_sensor_range * l.length).powi(2);
         let side = obs::HEIGHT_GRID_SIDE;
+        let limb_frame = l.sensor_frame == SensorFrame::Limb;
         for i in 0..self.states.len() {
             let s = self.states[i];
             let target = self.nearest_linkable(i, f32::INFINITY);
             let o = &mut self.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
-            let limb_frame = l.sensor_frame == SensorFrame::Limb;
             let frame = |v: [f32; 3]| if limb_frame { s.to_limb_frame(v) } else { v };
             o[obs::POSITION..obs::POSITION + 3].copy_from_slice(&s.position);
             o[obs::LINEAR_VELOCITY..obs::LINEAR_VELOCITY + 3]
