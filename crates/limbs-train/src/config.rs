@@ -147,6 +147,12 @@ pub struct EvalSection {
     /// Act with the mean torque and thresholded link decisions. Default false: sample, as
     /// during training.
     pub deterministic: bool,
+    /// Scenario overrides (`KEY=VALUE`, as `env.overrides`) applied on top of the training
+    /// arena for the periodic evaluations only, and so for the pick of `best.safetensors`:
+    /// e.g. `episode.start_as_chain=0` scores a run that trains on mixed starts from the
+    /// paper's start (limbs apart). They may not change the body or the limb count. Default
+    /// none: evaluate in the training arena.
+    pub overrides: Vec<String>,
 }
 
 impl Default for EvalSection {
@@ -156,6 +162,7 @@ impl Default for EvalSection {
             episodes: 8,
             steps: 1200,
             deterministic: false,
+            overrides: Vec::new(),
         }
     }
 }
@@ -472,6 +479,33 @@ impl TrainConfig {
     pub fn scenario_config(&self, name: &str) -> Result<EnvConfig, TrainError> {
         let mut env = limbs_sim::scenario::load(name)?.with_overrides(&self.env.overrides)?;
         self.method.apply_body(&mut env);
+        Ok(env)
+    }
+
+    /// The arena of the periodic evaluations: `training` (the run's arena, body included)
+    /// with `eval.overrides` on top. An override that does not apply, or one that changes
+    /// the body (`episode.morphology`) or the limb count, is an error naming `eval.overrides`.
+    pub fn eval_env_config(&self, training: &EnvConfig) -> Result<EnvConfig, TrainError> {
+        if self.eval.overrides.is_empty() {
+            return Ok(training.clone());
+        }
+        let shown = format!("{:?}", self.eval.overrides);
+        let env = training.with_overrides(&self.eval.overrides).map_err(|e| {
+            bad(
+                "eval.overrides",
+                &shown,
+                &format!("overrides of the training arena's settings ({e})"),
+            )
+        })?;
+        if env.episode.morphology != training.episode.morphology
+            || env.episode.num_limbs != training.episode.num_limbs
+        {
+            return Err(bad(
+                "eval.overrides",
+                &shown,
+                "overrides that keep the training arena's body (episode.morphology) and limb count (episode.num_limbs)",
+            ));
+        }
         Ok(env)
     }
 

@@ -242,6 +242,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         Start::Fresh(c) => ((**c).clone(), c.env_config()?),
         Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
     };
+    let eval_cfg = cfg.eval_env_config(&env_cfg)?;
     let n = env_cfg.episode.num_limbs;
     let ckpt_path = dir.join("checkpoint.safetensors");
 
@@ -371,7 +372,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             steps: cfg.eval.steps,
             seed: eval_seed(&cfg),
         };
-        let r = evaluate(&mut agent, &env_cfg, spec)?;
+        let r = evaluate(&mut agent, &eval_cfg, spec)?;
         if r.unstable > 0 {
             eprintln!(
                 "warning: {} of {} evaluation episodes at step {global_step} ended unstable (the guard rails fired)",

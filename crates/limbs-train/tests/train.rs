@@ -357,3 +357,76 @@ fn entropy_coefficient_decay_starts_at_the_coefficient_and_then_departs() {
     assert_eq!(zero, zero_decayed);
     std::fs::remove_dir_all(&tmp).ok();
 }
+
+#[test]
+fn eval_overrides_change_the_periodic_evaluations_and_nothing_else() {
+    let tmp =
+        std::env::temp_dir().join(format!("limbs-eval-overrides-test-{}", std::process::id()));
+    std::fs::remove_dir_all(&tmp).ok();
+    // Three limbs that train starting as one chain; evaluated as trained or from apart.
+    let chains = "env.overrides=[\"episode.num_limbs=3\", \"episode.max_steps=150\", \"episode.start_as_chain=1\"]";
+    let common = [
+        chains,
+        "total_steps=768",
+        "eval.every_updates=1",
+        "eval.episodes=2",
+        "eval.steps=60",
+    ];
+    let run = |name: &str, extra: &[&str]| {
+        let cfg = TrainConfig {
+            name: name.into(),
+            ..three_limbs(&[&common[..], extra].concat())
+        };
+        (train(cfg.clone(), &opts(&tmp)).unwrap(), cfg)
+    };
+    let (as_trained, _) = run("as-trained", &[]);
+    let (apart, cfg) = run("apart", &["eval.overrides=[\"episode.start_as_chain=0\"]"]);
+    assert_eq!(
+        jsonl_rows(&as_trained.dir, "metrics"),
+        jsonl_rows(&apart.dir, "metrics"),
+        "the evaluations' arena does not touch training"
+    );
+    let (evals_as_trained, evals_apart) = (
+        jsonl_rows(&as_trained.dir, "eval"),
+        jsonl_rows(&apart.dir, "eval"),
+    );
+    assert_eq!(evals_as_trained.len(), 3);
+    assert_eq!(evals_apart.len(), 3);
+    for (a, b) in evals_as_trained.iter().zip(&evals_apart) {
+        assert_ne!(a, b, "chains and limbs apart score differently");
+    }
+    // The last evaluation is the final weights evaluated from apart, as `limbs eval` would.
+    let env_cfg = cfg.env_config().unwrap();
+    let from_apart = env_cfg
+        .with_overrides(&["episode.start_as_chain=0".into()])
+        .unwrap();
+    let mut agent = load_model(&apart.dir)
+        .unwrap()
+        .into_agent(ActionMode::Sampled);
+    let spec = EvalSpec {
+        episodes: 2,
+        steps: 60,
+        seed: eval_seed(&cfg),
+    };
+    let again = evaluate(&mut agent, &from_apart, spec).unwrap().summary();
+    let last = apart.final_eval.unwrap();
+    assert_eq!(again.normalized_mean, last.normalized_mean);
+    assert_eq!(again.mean_assembly_size, last.mean_assembly_size);
+
+    // Overrides that change the body or the limb count, or that do not apply, are refused
+    // before training, naming the field.
+    for bad in [
+        "eval.overrides=[\"episode.morphology=chain\"]",
+        "eval.overrides=[\"episode.num_limbs=4\"]",
+        "eval.overrides=[\"episode.no_such_field=1\"]",
+        "eval.overrides=[\"world.friction=-1\"]",
+    ] {
+        let cfg = TrainConfig {
+            name: "refused".into(),
+            ..three_limbs(&[chains, bad])
+        };
+        let err = train(cfg, &opts(&tmp)).unwrap_err().to_string();
+        assert!(err.contains("eval.overrides"), "{bad}: {err}");
+    }
+    std::fs::remove_dir_all(&tmp).ok();
+}
