@@ -111,6 +111,8 @@ pub fn divergence(stats: &ppo::UpdateStats, policy: &FlatPolicy) -> Option<Strin
 /// (or `opts.overwrite`); returns where the run was written.
 pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     cfg.validate()?;
+    // Every scenario override must apply before a run folder is claimed for it.
+    cfg.eval_env_config(&cfg.env_config()?)?;
     let dir = opts.runs_dir.join(&cfg.name);
     let lock = run_folder::claim_fresh(&dir, opts.overwrite)?;
     run(Start::Fresh(Box::new(cfg)), lock, opts)

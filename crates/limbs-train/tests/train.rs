@@ -414,7 +414,7 @@ fn eval_overrides_change_the_periodic_evaluations_and_nothing_else() {
     assert_eq!(again.mean_assembly_size, last.mean_assembly_size);
 
     // Overrides that change the body or the limb count, or that do not apply, are refused
-    // before training, naming the field.
+    // before training, naming the field, and before a run folder is made for them.
     for bad in [
         "eval.overrides=[\"episode.morphology=chain\"]",
         "eval.overrides=[\"episode.num_limbs=4\"]",
@@ -427,6 +427,17 @@ fn eval_overrides_change_the_periodic_evaluations_and_nothing_else() {
         };
         let err = train(cfg, &opts(&tmp)).unwrap_err().to_string();
         assert!(err.contains("eval.overrides"), "{bad}: {err}");
+        assert!(!tmp.join("refused").exists(), "{bad}: a folder was made");
     }
+    let cfg = TrainConfig {
+        name: "refused".into(),
+        ..three_limbs(&["env.overrides=[\"episode.no_such_field=1\"]"])
+    };
+    let err = train(cfg, &opts(&tmp)).unwrap_err().to_string();
+    assert!(err.contains("no_such_field"), "{err}");
+    assert!(
+        !tmp.join("refused").exists(),
+        "a folder was made for a bad env.overrides"
+    );
     std::fs::remove_dir_all(&tmp).ok();
 }
