@@ -84,8 +84,8 @@ pub fn eval_seed(cfg: &TrainConfig) -> u64 {
 
 /// Where a run starts from.
 enum Start {
-    /// A new run of this config.
-    Fresh(Box<TrainConfig>),
+    /// A new run of this config, in its training arena (`TrainConfig::env_config`).
+    Fresh(Box<TrainConfig>, Box<limbs_sim::EnvConfig>),
     /// The checkpoint of the run folder being resumed.
     Resumed(Box<checkpoint::Loaded>),
 }
@@ -112,10 +112,11 @@ pub fn divergence(stats: &ppo::UpdateStats, policy: &FlatPolicy) -> Option<Strin
 pub fn train(cfg: TrainConfig, opts: &RunOptions) -> Result<RunSummary, TrainError> {
     cfg.validate()?;
     // Every scenario override must apply before a run folder is claimed for it.
-    cfg.eval_env_config(&cfg.env_config()?)?;
+    let env_cfg = cfg.env_config()?;
+    cfg.eval_env_config(&env_cfg)?;
     let dir = opts.runs_dir.join(&cfg.name);
     let lock = run_folder::claim_fresh(&dir, opts.overwrite)?;
-    run(Start::Fresh(Box::new(cfg)), lock, opts)
+    run(Start::Fresh(Box::new(cfg), Box::new(env_cfg)), lock, opts)
 }
 
 /// Continues the run in folder `dir` from its `checkpoint.safetensors`, with the config
@@ -241,7 +242,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
     let dir = lock.dir().to_path_buf();
     let resumed = matches!(start, Start::Resumed(_));
     let (cfg, env_cfg) = match &start {
-        Start::Fresh(c) => ((**c).clone(), c.env_config()?),
+        Start::Fresh(c, e) => ((**c).clone(), (**e).clone()),
         Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
     };
     let eval_cfg = cfg.eval_env_config(&env_cfg)?;
@@ -275,7 +276,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                 m.elapsed_s,
             )
         }
-        Start::Fresh(_) => {
+        Start::Fresh(..) => {
             std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
                 .map_err(|e| io_err(dir.join("config.toml"), e))?;
             let policy = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
