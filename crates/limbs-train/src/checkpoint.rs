@@ -268,8 +268,10 @@ pub struct Loaded {
 impl Loaded {
     /// The scenario `name` (shipped name or TOML path) as this model is tested on: the
     /// run's own scenario overrides (`env.overrides`), its method's body (the fixed chain of
-    /// `monolithic-fixed` and `dgn-static`), then `extra` (`KEY=VALUE`), which can change
-    /// either. Used by `limbs eval`, `limbs record` and the suite alike.
+    /// `monolithic-fixed` and `dgn-static`), the arena its periodic evaluations used
+    /// (`eval.overrides`: a start curriculum of training, say, is not tested), then `extra`
+    /// (`KEY=VALUE`), which can change any of them. Used by `limbs eval`, `limbs record` and
+    /// the suite alike.
     pub fn test_scenario(
         &self,
         name: &str,
@@ -282,7 +284,9 @@ impl Loaded {
             Some(s) if name == cfg.env.scenario => s.clone(),
             _ => cfg.scenario_config(name)?,
         };
-        Ok(base.with_overrides(extra)?)
+        Ok(base
+            .with_overrides(&cfg.eval.overrides)?
+            .with_overrides(extra)?)
     }
 
     /// The arena the model was trained in, resolved: the stored one, or (checkpoints written

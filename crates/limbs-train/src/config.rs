@@ -148,10 +148,11 @@ pub struct EvalSection {
     /// during training.
     pub deterministic: bool,
     /// Scenario overrides (`KEY=VALUE`, as `env.overrides`) applied on top of the training
-    /// arena for the periodic evaluations only, and so for the pick of `best.safetensors`:
-    /// e.g. `episode.start_as_chain=0` scores a run that trains on mixed starts from the
-    /// paper's start (limbs apart). They may not change the body or the limb count. Default
-    /// none: evaluate in the training arena.
+    /// arena for the periodic evaluations (and so for the pick of `best.safetensors`) and,
+    /// on top of each test scenario, when the model is tested (`limbs eval`, `limbs record`,
+    /// `limbs suite`): e.g. `episode.start_as_chain=0` scores a run that trains on mixed
+    /// starts from the paper's start (limbs apart). Training never sees them. They may not
+    /// change the body or the limb count. Default none: evaluate in the training arena.
     pub overrides: Vec<String>,
 }
 

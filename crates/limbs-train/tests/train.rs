@@ -412,6 +412,24 @@ fn eval_overrides_change_the_periodic_evaluations_and_nothing_else() {
     let last = apart.final_eval.unwrap();
     assert_eq!(again.normalized_mean, last.normalized_mean);
     assert_eq!(again.mean_assembly_size, last.mean_assembly_size);
+    // Tested (`limbs eval`, `limbs record`, the suite) in the evaluations' arena too, on the
+    // training scenario and on any other; `--set` still comes last.
+    let loaded = load_model(&apart.dir).unwrap();
+    assert_eq!(loaded.test_scenario("standup", &[]).unwrap(), from_apart);
+    let other = loaded.test_scenario("standup-more", &[]).unwrap();
+    assert_eq!(other.episode.start_as_chain, 0.0);
+    assert_eq!(other.episode.num_limbs, 3, "env.overrides still apply");
+    let set = ["episode.start_as_chain=1".to_string()];
+    assert_eq!(
+        loaded
+            .test_scenario("standup", &set)
+            .unwrap()
+            .episode
+            .start_as_chain,
+        1.0
+    );
+    let trained = load_model(&as_trained.dir).unwrap();
+    assert_eq!(trained.test_scenario("standup", &[]).unwrap(), env_cfg);
 
     // Overrides that change the body or the limb count, or that do not apply, are refused
     // before training, naming the field, and before a run folder is made for them.
