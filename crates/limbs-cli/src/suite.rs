@@ -55,6 +55,11 @@ pub struct SuiteArgs {
     /// model").
     #[arg(long, value_enum, default_value_t = WeightsArg::Final)]
     weights: WeightsArg,
+    /// Scenario override applied on top of every test scenario, after each model's own
+    /// (repeatable, `KEY=VALUE` as in `limbs eval --set`): e.g. the limbs of the regime
+    /// before issue 13, listed in RESULTS.md.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    overrides: Vec<String>,
 }
 
 /// `--weights`: which file of each run folder the suite evaluates.
@@ -81,6 +86,7 @@ impl From<&SuiteArgs> for SuiteSpec {
                 WeightsArg::Final => Weights::Final,
                 WeightsArg::Best => Weights::Best,
             },
+            overrides: a.overrides.clone(),
         }
     }
 }

@@ -663,6 +663,71 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
         stderr.contains("no best.safetensors"),
         "the monolithic folder has none: {stderr}"
     );
+
+    // `--set` changes every test scenario (the cells, and both headers say so) and is the
+    // same as the override in a scenario of one's own; one that does not apply is refused
+    // before anything is evaluated, naming the option.
+    let (icy, icy_table, _) = dgn_rows(&models, &["--set", "world.friction=0.05"]);
+    assert_ne!(icy, final_rows, "--set world.friction changed nothing");
+    assert_eq!(
+        icy_table
+            .matches("(`--set`): `world.friction=0.05`")
+            .count(),
+        2,
+        "{icy_table}"
+    );
+    assert!(!plain_table.contains("--set"));
+    let one_cell = |extra: &[&str]| {
+        let o = limbs(
+            &[
+                &[
+                    "eval",
+                    "--model",
+                    models.join("standup/dgn/seed0").to_str().unwrap(),
+                    "--scenario",
+                    "standup",
+                    "--episodes",
+                    "2",
+                    "--steps",
+                    "20",
+                    "--seed",
+                    "1000",
+                    "--deterministic",
+                ],
+                extra,
+            ]
+            .concat(),
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        let normalised = text
+            .split("normalised ")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{text}"));
+        normalised.split(' ').next().unwrap().to_string()
+    };
+    let icy_training = icy
+        .iter()
+        .find(|l| l.starts_with("standup,dgn,seed0,standup,"))
+        .unwrap();
+    let mean: f64 = icy_training.split(',').nth(4).unwrap().parse().unwrap();
+    assert_eq!(
+        format!("{mean:.3}"),
+        one_cell(&["--set", "world.friction=0.05"]),
+        "{icy_training}"
+    );
+    let (o, _) = tiny_suite(
+        &models,
+        &base.join("refused"),
+        "1",
+        &["--set", "limb.max_torque=-1"],
+    );
+    let text = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && text.contains("--set") && text.contains("limb.max_torque"),
+        "{text}"
+    );
+    assert!(!base.join("refused/results.csv").exists());
     std::fs::remove_dir_all(&base).ok();
 }
 

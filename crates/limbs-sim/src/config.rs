@@ -81,7 +81,7 @@ pub enum Actuation {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SensorFrame {
-    /// The world frame (the default; every shipped model): velocities, angular velocity and
+    /// The world frame (the default; the shipped locomotion models): velocities, angular velocity and
     /// the link-target vector in world axes, the orientation as a quaternion.
     #[default]
     World,

@@ -190,6 +190,11 @@ pub struct SuiteSpec {
     pub limb_sweep: usize,
     /// Which weights of each run folder are evaluated. Default [`Weights::Final`].
     pub weights: Weights,
+    /// Scenario overrides (`KEY=VALUE`, as `limbs eval --set`) applied on top of every test
+    /// scenario, after each model's own (training overrides, body, `eval.overrides`) and
+    /// before the limb sweep's count: e.g. the limbs of the regime before issue 13
+    /// (RESULTS.md). Default none.
+    pub overrides: Vec<String>,
 }
 
 /// Which weights of a run folder the suite evaluates.
@@ -201,6 +206,18 @@ pub enum Weights {
     /// `best.safetensors`: the weights of the run's best periodic evaluation (the paper's
     /// "best performing model from the training").
     Best,
+}
+
+/// The line a table's header gains when the suite applied `--set` overrides (empty without,
+/// so that those tables stay as they were).
+pub(crate) fn overrides_note(overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        return String::new();
+    }
+    format!(
+        "Scenario overrides on every test scenario (`--set`): `{}`.\n",
+        overrides.join("`, `")
+    )
 }
 
 /// The line a table's header gains when the suite evaluated other weights than the final
@@ -237,6 +254,7 @@ impl Default for SuiteSpec {
             jobs: 2,
             limb_sweep: 12,
             weights: Weights::Final,
+            overrides: Vec::new(),
         }
     }
 }
@@ -370,12 +388,14 @@ fn evaluate_pair(
             source,
         })?;
     // The plan checked that the model's method and task are its folders' (`unfit_model`).
-    let limb_count: Vec<String> = limbs
-        .map(|k| format!("episode.num_limbs={k}"))
-        .into_iter()
+    let extra: Vec<String> = args
+        .overrides
+        .iter()
+        .cloned()
+        .chain(limbs.map(|k| format!("episode.num_limbs={k}")))
         .collect();
     let cfg = loaded
-        .test_scenario(scenario, &limb_count)
+        .test_scenario(scenario, &extra)
         .map_err(|source| ReportError::Model {
             context: context(),
             source,
@@ -511,6 +531,7 @@ fn write_table(
         args.seed
     );
     md.push_str(weights_note(args.weights));
+    md.push_str(&overrides_note(&args.overrides));
     for sec in sections {
         let methods: Vec<&str> = Method::ALL
             .map(Method::name)
@@ -622,6 +643,27 @@ fn check(args: &SuiteSpec) -> Result<()> {
                 field: field.into(),
                 value: "0".into(),
                 expected: "an integer >= 1".into(),
+            });
+        }
+    }
+    // Overrides that do not apply to a table's scenario fail now, naming the option.
+    let scenarios = TABLE1
+        .iter()
+        .chain(TABLE2)
+        .flat_map(|sec| std::iter::once(&sec.training).chain(sec.zero_shot))
+        .map(|(_, scenario)| *scenario);
+    for scenario in scenarios {
+        let applied = limbs_sim::scenario::load(scenario)
+            .map_err(|e| e.to_string())
+            .and_then(|env| {
+                env.with_overrides(&args.overrides)
+                    .map_err(|e| e.to_string())
+            });
+        if let Err(e) = applied {
+            return Err(ReportError::InvalidOption {
+                field: "--set".into(),
+                value: args.overrides.join(" "),
+                expected: format!("overrides that apply to scenario `{scenario}` ({e})"),
             });
         }
     }
@@ -938,6 +980,7 @@ pub fn write_all(args: &SuiteSpec, results: &SuiteResults) -> Result<Written> {
     let json = serde_json::json!({
         "episodes": args.episodes, "steps": args.steps, "seed": args.seed,
         "actions": if args.sampled { "sampled" } else { "deterministic" },
+        "overrides": args.overrides,
         "cells": cells,
     });
     write(

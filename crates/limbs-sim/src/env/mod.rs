@@ -440,6 +440,9 @@ mod tests {
                 format!("episode.num_limbs={n}"),
                 "episode.spawn_spacing=0.8".into(),
                 format!("world.unlink_contacts=\"{unlink_contacts}\""),
+                // Siblings need a parent end that holds several children (the stand-up
+                // scenario's limb holds one).
+                "limb.max_children=0".into(),
             ])
             .unwrap();
         let mut env = Env::new(cfg, 3).unwrap();
