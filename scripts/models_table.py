@@ -9,7 +9,7 @@ whatever folders exist) and every
 env steps (the last `global_step` of `metrics.csv`), wall-clock and peak RSS (from the
 `/usr/bin/time -v` lines in `train.log`), the commit the binary was built from (the
 "binary built from" part of `command.txt`'s revision line; for older runs the checkout's
-revision, or the build commit recorded at the time in `BUILT_FROM`) and the final periodic evaluation (`normalized_mean` of the last `eval.csv` row).
+revision) and the final periodic evaluation (`normalized_mean` of the last `eval.csv` row).
 Nothing is typed by hand, so the table cannot drift from the runs.
 """
 
@@ -35,23 +35,7 @@ def time_field(log, name):
     return None
 
 
-# Runs started before commit 28e4d44 (which made the binary write its own commit into
-# command.txt) whose binary, a copy in target/train-bin/, was built from an earlier commit
-# than the checkout's HEAD: the build commit as recorded when the run was started.
-BUILT_FROM = {
-    "standup-wind/dgn/seed1": "f44bd36",
-    "standup-wind/monolithic-fixed/seed1": "f44bd36",
-    "locomotion/dgn/seed1": "f44bd36",
-    "locomotion/monolithic-dynamic/seed1": "f44bd36",
-}
-
-# Runs that were paused (`kill -STOP`) during benchmarks: their wall-clock includes the pause.
-PAUSED = {"standup/monolithic-dynamic/seed0", "standup/monolithic-fixed/seed0"}
-
-
-def revision(command_txt, key):
-    if key in BUILT_FROM:
-        return BUILT_FROM[key]
+def revision(command_txt):
     with open(command_txt) as f:
         text = f.read()
     built = re.search(r"binary built from ([0-9a-f]+)", text)
@@ -72,10 +56,7 @@ def row(label, run):
         rss = f"{int(kb) // 1024} MB" if kb else "?"
     final = last_row(os.path.join(run, "eval.csv"))
     score = f"{float(final['normalized_mean']):.3f}" if final else "?"
-    key = label.replace(" / ", "/")
-    rev = revision(os.path.join(run, "command.txt"), key)
-    if key in PAUSED:
-        wall += " (*)"
+    rev = revision(os.path.join(run, "command.txt"))
     return f"| {label} | {steps:,} | {wall} | {rss} | {rev} | {score} |"
 
 

@@ -36,7 +36,8 @@ pub struct Acting {
 
 impl Actor<'_> {
     /// Builds the controller and the scenario it acts in: for a model, the scenario as the
-    /// model is tested on (its training overrides and body, then `--set`), announced on
+    /// model is tested on (its training overrides and body, its evaluations' overrides, then
+    /// `--set`), announced on
     /// stderr; for a hand-written policy, the scenario with `--set`.
     pub fn prepare(&self, args: &ScenarioArgs) -> Result<Acting> {
         let Some(model) = self.model else {
@@ -61,16 +62,21 @@ impl Actor<'_> {
         let cfg = &loaded.meta.config;
         let method = cfg.method;
         let training = cfg.env.overrides.clone();
+        let evaluation = cfg.eval.overrides.clone();
         let fixed = method.body() == limbs_policy::Body::FixedChain;
-        if !training.is_empty() || fixed {
-            eprintln!(
-                "testing as trained, before --set: the {method} body{}{}",
-                if fixed { " (a fixed chain)" } else { "" },
-                if training.is_empty() {
+        if !training.is_empty() || !evaluation.is_empty() || fixed {
+            let listed = |what: &str, overrides: &[String]| {
+                if overrides.is_empty() {
                     String::new()
                 } else {
-                    format!(", training overrides {}", training.join(" "))
+                    format!(", {what} {}", overrides.join(" "))
                 }
+            };
+            eprintln!(
+                "testing as trained, before --set: the {method} body{}{}{}",
+                if fixed { " (a fixed chain)" } else { "" },
+                listed("training overrides", &training),
+                listed("then its evaluations' overrides", &evaluation),
             );
         }
         let scenario = args
@@ -89,6 +95,7 @@ impl Actor<'_> {
         provenance.insert("model".into(), model.into());
         provenance.insert("method".into(), method.name().into());
         provenance.insert("training_overrides".into(), training.into());
+        provenance.insert("eval_overrides".into(), evaluation.into());
         provenance.insert("deterministic".into(), self.deterministic.into());
         Ok(Acting {
             controller: Box::new(loaded.into_agent(mode)),

@@ -81,6 +81,19 @@ where
 }
 
 /// A chart of [`chart`]: f64 axes.
+/// An env-step axis label in millions, with as many decimals as an axis ending at `x_max`
+/// env steps needs to tell its ticks apart (`0.25M` below 2M, `0.5M` up to 10M, `12M` above).
+pub(crate) fn env_steps_label(x: f64, x_max: f64) -> String {
+    let decimals = if x_max < 2e6 {
+        2
+    } else if x_max <= 1e7 {
+        1
+    } else {
+        0
+    };
+    format!("{:.*}M", decimals, x / 1e6)
+}
+
 pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws the series labels of `chart` in a boxed legend at `position` (`opacity` of its
@@ -286,13 +299,7 @@ impl Panel for StackedPanel {
             .configure_mesh()
             .x_desc(p.x_desc.as_str())
             .y_desc("fraction of limbs")
-            .x_label_formatter(&|x| {
-                if x_max < 2e6 {
-                    format!("{:.2}M", x / 1e6)
-                } else {
-                    format!("{:.1}M", x / 1e6)
-                }
-            })
+            .x_label_formatter(&|x| env_steps_label(*x, x_max))
             .draw()
             .map_err(plot_err)?;
         let n = p.categories.len();

@@ -10,7 +10,7 @@ use limbs_train::metrics::{read_jsonl, EvalRow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::figures::{chart, legend, method_color, write_figure, Panel};
+use crate::figures::{chart, env_steps_label, legend, method_color, write_figure, Panel};
 use crate::{io_err, plot_err, ReportError};
 
 /// The evaluation log of one run.
@@ -162,7 +162,7 @@ impl Panel for TaskPanel<'_> {
             .configure_mesh()
             .x_desc("env steps")
             .y_desc("evaluation score (limb lengths)")
-            .x_label_formatter(&|x| format!("{:.0}M", x / 1e6))
+            .x_label_formatter(&|x| env_steps_label(*x, x_max))
             .draw()
             .map_err(plot_err)?;
         for c in curves {
