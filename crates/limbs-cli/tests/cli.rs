@@ -14,6 +14,40 @@ fn limbs(args: &[&str]) -> std::process::Output {
         .expect("run limbs")
 }
 
+/// Issue 13's check: the shipped stand-up DGN evaluates zero-shot with 12 limbs, tested from
+/// apart (its `eval.overrides`), not with its training curriculum, and says so.
+#[test]
+fn shipped_standup_dgn_evaluates_on_twelve_limbs_from_apart() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/standup/dgn/seed0"
+    );
+    let out = limbs(&[
+        "eval",
+        "--model",
+        model,
+        "--scenario",
+        "standup-more",
+        "--episodes",
+        "2",
+        "--steps",
+        "50",
+    ]);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stdout.contains("on standup-more (2 episodes x 50 steps)"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("then its evaluations' overrides episode.start_as_chain=0"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn scenarios_lists_every_table_row() {
     let out = limbs(&["scenarios"]);
