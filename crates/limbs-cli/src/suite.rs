@@ -57,7 +57,7 @@ pub struct SuiteArgs {
     weights: WeightsArg,
     /// Scenario override applied on top of every test scenario, after each model's own
     /// (repeatable, `KEY=VALUE` as in `limbs eval --set`): e.g. the limbs of the regime
-    /// before issue 13, listed in RESULTS.md.
+    /// before issue 13, listed in docs/environment.md.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }

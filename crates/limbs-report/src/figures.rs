@@ -80,7 +80,6 @@ where
         .map_err(plot_err)
 }
 
-/// A chart of [`chart`]: f64 axes.
 /// An env-step axis label in millions, with as many decimals as an axis ending at `x_max`
 /// env steps needs to tell its ticks apart (`0.25M` below 2M, `0.5M` up to 10M, `12M` above).
 pub(crate) fn env_steps_label(x: f64, x_max: f64) -> String {
@@ -94,6 +93,7 @@ pub(crate) fn env_steps_label(x: f64, x_max: f64) -> String {
     format!("{:.*}M", decimals, x / 1e6)
 }
 
+/// A chart of [`chart`]: f64 axes.
 pub(crate) type Chart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
 /// Draws the series labels of `chart` in a boxed legend at `position` (`opacity` of its

@@ -81,8 +81,8 @@ pub enum Actuation {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SensorFrame {
-    /// The world frame (the default; the shipped locomotion models): velocities, angular velocity and
-    /// the link-target vector in world axes, the orientation as a quaternion.
+    /// The world frame (the default; the shipped locomotion models): velocities, angular
+    /// velocity and the link-target vector in world axes, the orientation as a quaternion.
     #[default]
     World,
     /// The limb's own frame (egocentric): velocity, angular velocity and the link-target

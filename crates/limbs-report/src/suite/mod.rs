@@ -193,7 +193,7 @@ pub struct SuiteSpec {
     /// Scenario overrides (`KEY=VALUE`, as `limbs eval --set`) applied on top of every test
     /// scenario, after each model's own (training overrides, body, `eval.overrides`) and
     /// before the limb sweep's count: e.g. the limbs of the regime before issue 13
-    /// (RESULTS.md). Default none.
+    /// (docs/environment.md, "The tasks' limbs"). Default none.
     pub overrides: Vec<String>,
 }
 
