@@ -25,7 +25,9 @@ def make_test_env(
     model: "_limbs.Model", scenario: Optional[str] = None, overrides: Sequence[str] = ()
 ) -> LimbsEnv:
     """The ``LimbsEnv`` a model is tested on for ``scenario`` (default: the one it was
-    trained on), with its body and training overrides first, then ``overrides``, as
-    ``limbs eval --model M --scenario S --set ...`` builds it."""
+    trained on), with its body and training overrides first, then its evaluations' overrides
+    (``model.eval_overrides``: e.g. the shipped stand-up models start apart at test, not from
+    their training curriculum), then ``overrides``, as ``limbs eval --model M --scenario S
+    --set ...`` builds it."""
     name = scenario or model.training_scenario
     return LimbsEnv(scenario=name, config_json=model.test_config(name, list(overrides)))

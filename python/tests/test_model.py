@@ -1,5 +1,6 @@
 """Trained models from Python: the Rust agent against the NumPy reference network."""
 
+import json
 import subprocess
 
 import numpy as np
@@ -85,6 +86,13 @@ def test_model_properties_and_sampling(root):
     m = limbs.load_model(str(root / "models/standup/dgn/seed0"), deterministic=False, seed=4)
     assert m.method == "dgn" and m.num_limbs is None and not m.deterministic
     assert m.training_scenario == "standup"
+    # Trained on a start curriculum, tested from apart (issue 13's stand-up protocol), as
+    # `limbs eval` tests it.
+    assert "episode.start_as_chain=0.5" in m.training_overrides
+    assert m.eval_overrides == ["episode.start_as_chain=0"]
+    tested = json.loads(m.test_config("standup-more", []))
+    assert tested["episode"]["start_as_chain"] == 0.0 and tested["episode"]["num_limbs"] == 12
+    assert tested["limb"]["sensor_frame"] == "limb"
     obs = np.zeros((6, limbs.OBS_DIM), np.float32)
     par = np.full(6, -1)
     a = m.act(obs, par)

@@ -19,6 +19,7 @@ pub struct Model {
     method: String,
     training_scenario: String,
     training_overrides: Vec<String>,
+    eval_overrides: Vec<String>,
     /// The checkpoint's policy and metadata, for building its test scenarios.
     loaded: limbs_train::Loaded,
     path: String,
@@ -41,6 +42,7 @@ impl Model {
         let num_limbs = loaded.policy.num_limbs();
         let training_scenario = cfg.env.scenario.clone();
         let training_overrides = cfg.env.overrides.clone();
+        let eval_overrides = cfg.eval.overrides.clone();
         let mode = if deterministic {
             ActionMode::Deterministic
         } else {
@@ -53,6 +55,7 @@ impl Model {
             method,
             training_scenario,
             training_overrides,
+            eval_overrides,
             loaded: limbs_train::Loaded {
                 optimizer: None,
                 resume: None,
@@ -138,8 +141,8 @@ impl Model {
     }
 
     /// The resolved config (JSON) of `scenario` with `overrides` as this model is tested on
-    /// it: its body (a fixed chain for the static methods) and training overrides first, as
-    /// `limbs eval --model` does.
+    /// it: its body (a fixed chain for the static methods), training overrides and
+    /// evaluations' overrides first, as `limbs eval --model` does.
     #[pyo3(signature = (scenario, overrides = Vec::new()))]
     fn test_config(&self, scenario: &str, overrides: Vec<String>) -> PyResult<String> {
         let cfg = self
@@ -165,6 +168,13 @@ impl Model {
     #[getter]
     fn training_overrides(&self) -> Vec<String> {
         self.training_overrides.clone()
+    }
+
+    /// The overrides its periodic evaluations used (`eval.overrides`), which its test
+    /// scenarios (`test_config`, `limbs.make_test_env`) apply after the training ones.
+    #[getter]
+    fn eval_overrides(&self) -> Vec<String> {
+        self.eval_overrides.clone()
     }
 
     /// The path it was loaded from.
