@@ -551,9 +551,11 @@ def run_sweep(
 
 
 def _suite_options(episodes: int, steps: int, seed: int, sampled: bool, limb_sweep: int,
-                   weights: str = "final") -> List[str]:
+                   weights: str = "final", overrides: Sequence[str] = ()) -> List[str]:
     opts = ["--episodes", str(episodes), "--steps", str(steps), "--seed", str(seed), "--limb-sweep", str(limb_sweep),
             "--weights", weights]
+    for o in overrides:
+        opts += ["--set", o]
     return opts + (["--sampled"] if sampled else [])
 
 
@@ -598,11 +600,13 @@ def run_suite(
     limb_sweep: int = 12,
     limbs_bin: Optional[str] = None,
     weights: str = "final",
+    overrides: Sequence[str] = (),
 ) -> SuiteShards:
     """``limbs suite`` with one Ray task (1 CPU) per (model, scenario) pair: the plan is made
     here (``limbs suite --plan``), each model's ``config.toml`` and weights
     (``<weights>.safetensors``: ``final`` or ``best``) go into Ray's object store once, the cells come back as JSON and the tables are written here
-    from them (``--from-cells``), byte-identical to ``limbs suite`` with the same options."""
+    from them (``--from-cells``), byte-identical to ``limbs suite`` with the same options.
+    ``overrides`` (``KEY=VALUE``) are ``limbs suite --set``: on top of every test scenario."""
     import ray
 
     start = time.perf_counter()
@@ -610,7 +614,7 @@ def run_suite(
     binary = limbs_binary(limbs_bin)
     if weights not in ("final", "best"):
         raise ValueError(f"weights is {weights!r}; expected 'final' or 'best'")
-    options = _suite_options(episodes, steps, seed, sampled, limb_sweep, weights)
+    options = _suite_options(episodes, steps, seed, sampled, limb_sweep, weights, overrides)
     base = [binary, "suite", "--models", models, "--out", out] + options
     planned = subprocess.run(base + ["--plan"], capture_output=True, text=True)
     if planned.returncode != 0:
@@ -657,6 +661,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     su.add_argument("--limb-sweep", type=int, default=12)
     su.add_argument("--weights", choices=("final", "best"), default="final",
                     help="which weights of each run folder: final.safetensors or best.safetensors")
+    su.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+                    help="scenario override on top of every test scenario (repeatable), as limbs suite --set")
     args = parser.parse_args(argv)
     try:
         if args.command == "sweep":
@@ -668,7 +674,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 + (f"; retried: {retried}" if retried else "")
             )
         else:
-            r = run_suite(args.models, args.out, args.address, args.episodes, args.steps, args.seed, args.sampled, args.limb_sweep, args.limbs_bin, args.weights)
+            r = run_suite(args.models, args.out, args.address, args.episodes, args.steps, args.seed, args.sampled, args.limb_sweep, args.limbs_bin, args.weights,
+                          args.overrides)
             print(f"{r.pairs} evaluations on Ray -> {args.out}/ in {r.wall_s:.0f} s")
             if r.skipped:
                 for s in r.skipped:

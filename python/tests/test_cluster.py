@@ -118,23 +118,26 @@ def test_a_killed_trial_is_retried_and_ends_as_an_uninterrupted_run(two_nodes, o
     assert_same_run(folder, one_after_another / "longer" / "seed1")
 
 
-def test_the_sharded_suite_writes_the_bytes_limbs_suite_writes(two_nodes, tmp_path, limbs_bin, root):
+@pytest.mark.parametrize("overrides", [(), ("world.friction=0.05",)])
+def test_the_sharded_suite_writes_the_bytes_limbs_suite_writes(two_nodes, tmp_path, limbs_bin, root, overrides):
     models = tmp_path / "models"
     for run in ("standup/dgn/seed0", "standup/monolithic-dynamic/seed0"):
         (models / run).mkdir(parents=True)
         for f in ("config.toml", "final.safetensors"):
             shutil.copy(root / "models" / run / f, models / run / f)
     out = tmp_path / "results"
-    opts = ["--episodes", "2", "--steps", "20", "--limb-sweep", "2"]
+    opts = ["--episodes", "2", "--steps", "20", "--limb-sweep", "2"] + [a for o in overrides for a in ("--set", o)]
     subprocess.run([limbs_bin, "suite", "--models", str(models), "--out", str(out)] + opts, check=True, capture_output=True)
     direct = {p.name: p.read_bytes() for p in out.iterdir()}
     shutil.rmtree(out)
-    r = cluster.run_suite(str(models), str(out), episodes=2, steps=20, limb_sweep=2, limbs_bin=limbs_bin)
+    r = cluster.run_suite(str(models), str(out), episodes=2, steps=20, limb_sweep=2, limbs_bin=limbs_bin,
+                          overrides=overrides)
     assert r.pairs == 14 and r.skipped == []
     sharded = {p.name: p.read_bytes() for p in out.iterdir()}
     assert sorted(sharded) == sorted(direct)
     for name in direct:
         assert sharded[name] == direct[name], f"{name} differs"
+    assert (b"--set" in direct["table1.md"]) == bool(overrides)
 
 
 def test_bad_sweep_files_name_the_field(tmp_path, root):

@@ -111,11 +111,11 @@ pub fn run(args: &SuiteArgs) -> Result<()> {
         plan.only(&args.only)?
     };
     let results = match &args.from_cells {
-        Some(dir) => suite::read_cells(Path::new(dir), &plan)?,
+        Some(dir) => suite::read_cells(Path::new(dir), &plan, &spec)?,
         None => evaluate(&spec, &plan)?,
     };
     if let Some(dir) = &args.cells_out {
-        let n = suite::write_cells(Path::new(dir), &results)?;
+        let n = suite::write_cells(Path::new(dir), &results, &spec)?;
         println!("{n} evaluations -> {dir}/ (one JSON file per pair)");
         return Ok(());
     }

@@ -612,6 +612,21 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
     for (name, bytes) in &whole {
         assert!(&merged[name] == bytes, "{name} differs");
     }
+    // A merge with other options than its shards' (here the evaluation seed, or a --set) is
+    // refused, naming a cell file, instead of writing tables that mix the two.
+    for other in [&["--seed", "7"][..], &["--set", "world.friction=0.05"]] {
+        let (o, _) = tiny_suite(
+            &models,
+            &base.join("mixed"),
+            "2",
+            &[&["--from-cells", cells_arg][..], other].concat(),
+        );
+        let text = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && text.contains("this merge asks for") && text.contains(".json"),
+            "{other:?}: {text}"
+        );
+    }
     // A shard naming a pair the plan lacks, and a merge missing a cell, are errors.
     let bad = limbs(&[
         "suite",
@@ -636,6 +651,10 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
         models.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--steps",
+        "20",
         "--limb-sweep",
         "2",
         "--from-cells",
