@@ -45,6 +45,13 @@ pub struct Section {
     pub zero_shot: &'static [(&'static str, &'static str)],
 }
 
+impl Section {
+    /// The section's scenarios: its training scenario, then its zero-shot ones.
+    pub fn scenarios(&self) -> impl Iterator<Item = &'static str> {
+        std::iter::once(self.training.1).chain(self.zero_shot.iter().map(|z| z.1))
+    }
+}
+
 /// Table 1 of the paper: zero-shot generalisation to the number of limbs.
 pub const TABLE1: &[Section] = &[
     Section {
@@ -647,11 +654,15 @@ fn check(args: &SuiteSpec) -> Result<()> {
         }
     }
     // Overrides that do not apply to a table's scenario fail now, naming the option.
-    let scenarios = TABLE1
-        .iter()
-        .chain(TABLE2)
-        .flat_map(|sec| std::iter::once(&sec.training).chain(sec.zero_shot))
-        .map(|(_, scenario)| *scenario);
+    let scenarios: std::collections::BTreeSet<&str> = if args.overrides.is_empty() {
+        Default::default()
+    } else {
+        TABLE1
+            .iter()
+            .chain(TABLE2)
+            .flat_map(Section::scenarios)
+            .collect()
+    };
     for scenario in scenarios {
         let applied = limbs_sim::scenario::load(scenario)
             .map_err(|e| e.to_string())
@@ -695,7 +706,7 @@ fn jobs_of(args: &SuiteSpec) -> Result<Jobs> {
             }
         }
         for (method, seed, dir) in models {
-            for scen in std::iter::once(sec.training.1).chain(sec.zero_shot.iter().map(|z| z.1)) {
+            for scen in sec.scenarios() {
                 jobs.insert(
                     (
                         sec.task.into(),
