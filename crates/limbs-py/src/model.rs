@@ -17,10 +17,8 @@ use crate::convert;
 pub struct Model {
     agent: Agent,
     method: String,
-    training_scenario: String,
-    training_overrides: Vec<String>,
-    eval_overrides: Vec<String>,
-    /// The checkpoint's policy and metadata, for building its test scenarios.
+    /// The checkpoint's policy and metadata (its run's config among them), for building its
+    /// test scenarios.
     loaded: limbs_train::Loaded,
     path: String,
     num_limbs: usize,
@@ -37,12 +35,8 @@ impl Model {
             limbs_train::TrainError::Io { .. } => PyOSError::new_err(e.to_string()),
             other => PyValueError::new_err(other.to_string()),
         })?;
-        let cfg = loaded.meta.config.clone();
-        let method = cfg.method.name().to_string();
+        let method = loaded.meta.config.method.name().to_string();
         let num_limbs = loaded.policy.num_limbs();
-        let training_scenario = cfg.env.scenario.clone();
-        let training_overrides = cfg.env.overrides.clone();
-        let eval_overrides = cfg.eval.overrides.clone();
         let mode = if deterministic {
             ActionMode::Deterministic
         } else {
@@ -53,9 +47,6 @@ impl Model {
         Ok(Self {
             agent,
             method,
-            training_scenario,
-            training_overrides,
-            eval_overrides,
             loaded: limbs_train::Loaded {
                 optimizer: None,
                 resume: None,
@@ -161,20 +152,20 @@ impl Model {
     /// The scenario it was trained on.
     #[getter]
     fn training_scenario(&self) -> &str {
-        &self.training_scenario
+        &self.loaded.meta.config.env.scenario
     }
 
     /// The `--set` overrides it was trained with.
     #[getter]
     fn training_overrides(&self) -> Vec<String> {
-        self.training_overrides.clone()
+        self.loaded.meta.config.env.overrides.clone()
     }
 
     /// The overrides its periodic evaluations used (`eval.overrides`), which its test
     /// scenarios (`test_config`, `limbs.make_test_env`) apply after the training ones.
     #[getter]
     fn eval_overrides(&self) -> Vec<String> {
-        self.eval_overrides.clone()
+        self.loaded.meta.config.eval.overrides.clone()
     }
 
     /// The path it was loaded from.
