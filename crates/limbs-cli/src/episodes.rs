@@ -37,8 +37,7 @@ pub struct Acting {
 impl Actor<'_> {
     /// Builds the controller and the scenario it acts in: for a model, the scenario as the
     /// model is tested on (its training overrides and body, its evaluations' overrides, then
-    /// `--set`), announced on
-    /// stderr; for a hand-written policy, the scenario with `--set`.
+    /// `--set`), announced on stderr; for a hand-written policy, the scenario with `--set`.
     pub fn prepare(&self, args: &ScenarioArgs) -> Result<Acting> {
         let Some(model) = self.model else {
             let controller: Box<dyn Controller> = match self.policy {
