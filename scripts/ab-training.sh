@@ -10,6 +10,8 @@
 # CONFIG (default configs/standup/dgn.toml) names the training config; binaries from before
 # `method` existed (3d7b15a) need the config of their own revision, which newer binaries read
 # too (`[policy] kind = "dgn"`): `git show 3d7b15a:configs/standup/dgn.toml > /tmp/dgn-3d7b15a.toml`.
+# C (optional) names a third binary run after B in every round (e.g. the tree before a change),
+# reported as one more row per thread count against the same A runs.
 set -euo pipefail
 A=$(realpath "$1")
 B=$(realpath "$2")
@@ -30,21 +32,28 @@ sps() { # binary threads tag -> env steps/s of the last logged update
 }
 echo "A = $A"
 echo "B = $B"
+C=${C:+$(realpath "$C")}
+[ -n "$C" ] && echo "C = $C"
 echo "config = $CONFIG"
 echo "total_steps = $STEPS, rounds = $ROUNDS, threads = ${THREADS[*]}; $(nproc) CPUs, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 echo
-echo "| threads | A env steps/s (runs) | B env steps/s (runs) | A median | B median | B / A |"
+echo "| threads | A env steps/s (runs) | B (or C) env steps/s (runs) | A median | B (C) median | B (C) / A |"
 echo "|---|---|---|---|---|---|"
 for t in "${THREADS[@]}"; do
-  a=(); b=()
+  a=(); b=(); c=()
   for r in $(seq "$ROUNDS"); do
     a+=("$(sps "$A" "$t" "a$t-$r")")
     b+=("$(sps "$B" "$t" "b$t-$r")")
+    [ -n "$C" ] && c+=("$(sps "$C" "$t" "c$t-$r")")
   done
-  python3 - "$t" "${a[*]}" "${b[*]}" <<'PY'
+  for x in B C; do
+    [ "$x" = C ] && [ -z "$C" ] && continue
+    if [ "$x" = B ]; then runs="${b[*]}"; else runs="${c[*]}"; fi
+    python3 - "$t" "${a[*]}" "$runs" "$x" <<'PY'
 import statistics, sys
-t, a, b = sys.argv[1], [int(x) for x in sys.argv[2].split()], [int(x) for x in sys.argv[3].split()]
+t, a, b, x = sys.argv[1], [int(v) for v in sys.argv[2].split()], [int(v) for v in sys.argv[3].split()], sys.argv[4]
 ma, mb = statistics.median(a), statistics.median(b)
-print(f"| {t} | {', '.join(map(str, a))} | {', '.join(map(str, b))} | {ma:.0f} | {mb:.0f} | {mb / ma:.2f}x |")
+print(f"| {t} | {', '.join(map(str, a))} | {x}: {', '.join(map(str, b))} | {ma:.0f} | {mb:.0f} | {mb / ma:.2f}x |")
 PY
+  done
 done

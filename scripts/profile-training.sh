@@ -5,15 +5,19 @@
 # "Training profile" section comes from this script.
 #
 #   scripts/profile-training.sh [path/to/limbs] [total_steps]   (default: target/release/limbs 20480)
+# CONFIG (default configs/standup/dgn.toml) names the training config, THREADS (default 1) the
+# value of env.threads; BENCHMARKS.md's A/B runs use 3d7b15a's config (scripts/ab-training.sh).
 set -euo pipefail
 LIMBS=$(realpath "${1:-target/release/limbs}")
 STEPS=${2:-20480}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
+CONFIG=$(realpath "${CONFIG:-$ROOT/configs/standup/dgn.toml}")
+THREADS=${THREADS:-1}
 W=$(mktemp -d)
 cd "$W"
 perf record -e cpu-clock -F 499 --call-graph dwarf,65528 -o perf.data -- \
-    "$LIMBS" train --config "$ROOT/configs/standup/dgn.toml" --set total_steps="$STEPS" \
-    --set eval.every_updates=0 --set eval.episodes=1 --set eval.steps=1 --set env.threads=1 \
+    "$LIMBS" train --config "$CONFIG" --set total_steps="$STEPS" \
+    --set eval.every_updates=0 --set eval.episodes=1 --set eval.steps=1 --set env.threads="$THREADS" \
     --runs-dir "$W/runs" --quiet >/dev/null 2>perf-record.log
 perf report -i perf.data --children --no-inline --stdio --sort sym -g none 2>/dev/null > children.txt
 perf report -i perf.data --no-children --no-inline --stdio --sort sym -g none 2>/dev/null > self.txt
@@ -72,5 +76,8 @@ print("self time by component:")
 for g, _ in groups:
     print(f"  {total[g]:5.1f} %  {g}")
 print(f"  {other:5.1f} %  other")
+print("largest self times:")
+for p, s in self_[:25]:
+    print(f"  {p:5.1f} %  {s[:110]}")
 EOF
 cd / && rm -rf "$W"

@@ -110,7 +110,8 @@ pub struct VecEnv {
     num_limbs: usize,
     /// How long the pool's threads stay awake after a step ([`Self::with_linger`]).
     linger: Duration,
-    /// Steps begun: a lingering thread stops spinning when it changes.
+    /// Bumped when a step begins and by [`Self::stop_lingering`]: a lingering thread stops
+    /// spinning when it changes.
     steps_begun: Arc<AtomicU64>,
     /// For a caller outside `pool`: `threads − 1` helper threads that step their shares of
     /// the batch while the caller steps the first share itself (built at its first step).
@@ -227,6 +228,13 @@ impl VecEnv {
     pub fn with_linger(mut self, linger: Duration) -> Self {
         self.linger = linger;
         self
+    }
+
+    /// Sends the threads lingering after the last step ([`Self::with_linger`]) back to
+    /// their pool at once, for a caller that will not step again soon (the trainer, at the
+    /// end of a rollout, so that the update's forks find them free). No effect otherwise.
+    pub fn stop_lingering(&self) {
+        self.steps_begun.fetch_add(1, Ordering::AcqRel);
     }
 
     /// The auto-reset mode.

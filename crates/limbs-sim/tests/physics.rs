@@ -486,6 +486,28 @@ fn vec_env_is_identical_for_any_thread_count_inside_or_beside_its_pool() {
     assert_eq!(one, roll(2, 2000, false));
 }
 
+/// `stop_lingering` sends the threads kept spinning after a step back to the pool at once:
+/// a job that needs every thread of the pool runs long before their linger would end.
+#[test]
+fn stop_lingering_frees_the_spinning_threads() {
+    let cfg = scenario::load("standup").unwrap();
+    let linger = std::time::Duration::from_secs(30);
+    let mut v = VecEnv::new(cfg, 2, 0, 2).unwrap().with_linger(linger);
+    let pool = v.thread_pool().unwrap();
+    let actions = idle(12);
+    // Stepped inside its pool (as the trainer does): the other thread lingers after it.
+    pool.install(|| v.step(&actions)).unwrap();
+    let t = std::time::Instant::now();
+    v.stop_lingering();
+    // A broadcast runs on every thread of the pool, so it waits for the spinner.
+    pool.broadcast(|_| ());
+    assert!(
+        t.elapsed() < linger / 3,
+        "the spinning thread was not freed: {:?}",
+        t.elapsed()
+    );
+}
+
 #[test]
 fn vec_env_auto_resets_and_keeps_the_final_observation() {
     let mut cfg = scenario::load("standup").unwrap();

@@ -220,6 +220,8 @@ impl Collector {
             ro.finished
                 .extend(self.envs.finished_episodes().into_iter().map(|f| f.stats));
         }
+        // No step follows until the update is done: free the lingering threads for it.
+        self.envs.stop_lingering();
         self.current_parents(&mut parents);
         ro.last_value = self.agent.values(self.envs.observations(), &parents, n);
         Ok(ro)

@@ -77,6 +77,14 @@ fn git_revision() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
+/// How long the arenas' other threads spin after each rollout step, waiting for the next
+/// ([`VecEnv::with_linger`]; the collector sends them back at the end of the rollout).
+/// Between two steps the loop acts on one thread for tens of microseconds, long enough for
+/// an idle rayon thread to fall asleep, and waking it again cost about 50 µs a step on this
+/// project's 2-vCPU VM (BENCHMARKS.md, "Keeping the second thread awake"). No effect on
+/// results, none with one thread.
+pub const ROLLOUT_LINGER: std::time::Duration = std::time::Duration::from_millis(1);
+
 /// The seed of a run's periodic evaluations: fixed per run, apart from its training streams.
 pub fn eval_seed(cfg: &TrainConfig) -> u64 {
     cfg.seed ^ 0xE7A1_0000
@@ -312,7 +320,8 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         cfg.env.num_envs,
         stream_seed,
         cfg.env.threads,
-    )?;
+    )?
+    .with_linger(ROLLOUT_LINGER);
     let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
     if let Some((saved, burn_policy)) = &saved_optimizer {
         checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
