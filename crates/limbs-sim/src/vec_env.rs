@@ -217,9 +217,9 @@ impl VecEnv {
     }
 
     /// The batch with its pool's threads kept awake for up to `linger` after every step
-    /// (default zero: they go to sleep as soon as the step is done). A caller that steps
-    /// from outside the pool with work of its own between steps (a Python loop drawing
-    /// actions) otherwise pays, every step, for waking threads that fell asleep in the gap,
+    /// (default zero: they go to sleep as soon as the step is done). A caller with work of
+    /// its own between steps (a Python loop drawing actions, the trainer's policy acting
+    /// inside the pool) otherwise pays, every step, for waking threads that fell asleep in the gap,
     /// which on a virtual machine whose idle CPUs halt costs more than the gap itself. One
     /// thread fewer than the batch has spins (the caller steps a share itself and its work
     /// needs a CPU), checking for the next step; it stops as soon as that step begins or

@@ -417,6 +417,9 @@ struct Raw {
     ldc: usize,
     k: usize,
     add: bool,
+    /// When not null (and not `add`): `C[i][j] = bias[j] + Σ…`, the `n` values of a bias
+    /// row added to every row (the bits of `C` filled with it and then `add`).
+    bias: *const f32,
     /// The rows of `A` and `C` that the product's rows `0..m` are (null: the same rows).
     rows: *const u32,
     /// The terms of the sum that steps `0..k` are (null: the same terms): `p` reads
@@ -459,6 +462,7 @@ impl Raw {
             ldc: c.stride,
             k,
             add,
+            bias: std::ptr::null(),
             rows,
             terms,
         };
@@ -523,6 +527,37 @@ impl Gather<'_> {
 /// `dst {=, +=} a · b`.
 pub fn matmul(dst: MatMut, a: MatRef, b: MatRef, acc: Accumulate) {
     product(dst, a, false, b, false, acc, Gather::All);
+}
+
+/// `dst = bias + a · b`, the `b.cols` values of `bias` added to every row: the bits of
+/// filling each row of `dst` with `bias` and then [`matmul`] with [`Accumulate::Add`] (a
+/// layer's pre-activations), without the copies on the hand-written kernels.
+pub fn matmul_bias(dst: MatMut, a: MatRef, b: MatRef, bias: &[f32]) {
+    assert_eq!(bias.len(), b.cols, "bias length");
+    assert_eq!(a.cols, b.rows, "inner dimensions differ");
+    assert_eq!((dst.rows, dst.cols), (a.rows, b.cols), "destination shape");
+    #[cfg(target_arch = "x86_64")]
+    {
+        let k = kernel();
+        if k != Kernel::GemmCrate && a.rows > 0 && a.cols > 0 && b.cols > 0 {
+            let (mut raw, m, n) = Raw::new(dst, a, false, b, false, Gather::All);
+            raw.bias = bias.as_ptr();
+            // SAFETY: as in `hand_written_product` (the shapes agree, checked above, and the
+            // views are bounds-checked); `bias` holds the `n` values the kernels read.
+            unsafe {
+                match k {
+                    Kernel::Avx512 => avx512::run(&raw, m, n),
+                    _ => avx2::run(&raw, m, n),
+                }
+            }
+            return;
+        }
+    }
+    for i in 0..dst.rows {
+        let start = i * dst.stride;
+        dst.data[start..start + dst.cols].copy_from_slice(bias);
+    }
+    matmul(dst, a, b, Accumulate::Add);
 }
 
 /// `dst[r] {=, +=} a[r] · b` for the rows `r` of `rows` only (the other rows of `dst` are
@@ -641,6 +676,8 @@ mod avx512 {
                     let dst = out.add(16 * v);
                     let val = if raw.add {
                         _mm512_add_ps(_mm512_maskz_loadu_ps(mk(v), dst), sum)
+                    } else if !raw.bias.is_null() {
+                        _mm512_add_ps(_mm512_maskz_loadu_ps(mk(v), raw.bias.add(j + 16 * v)), sum)
                     } else {
                         sum
                     };
@@ -757,9 +794,12 @@ mod avx2 {
                 let out = raw.c.add(rows[r] * raw.ldc + j);
                 for (v, &sum) in acc_r.iter().enumerate() {
                     let dst = out.add(8 * v);
+                    let bias = raw.bias.wrapping_add(j + 8 * v);
                     if edge(v) {
                         let val = if raw.add {
                             _mm256_add_ps(_mm256_maskload_ps(dst, last), sum)
+                        } else if !raw.bias.is_null() {
+                            _mm256_add_ps(_mm256_maskload_ps(bias, last), sum)
                         } else {
                             sum
                         };
@@ -767,6 +807,8 @@ mod avx2 {
                     } else {
                         let val = if raw.add {
                             _mm256_add_ps(_mm256_loadu_ps(dst), sum)
+                        } else if !raw.bias.is_null() {
+                            _mm256_add_ps(_mm256_loadu_ps(bias), sum)
                         } else {
                             sum
                         };
@@ -855,6 +897,48 @@ mod tests {
         for (g, w) in c.iter().zip(&want) {
             assert!((g - (w + 1.0)).abs() < 1e-4);
         }
+    }
+
+    /// `matmul_bias` gives, on every kernel, the bits of filling the rows with the bias and
+    /// then adding the product, into a strided block of a wider buffer (the columns beyond
+    /// it untouched), also with no terms and on a masked edge.
+    #[test]
+    fn a_product_with_a_bias_is_the_bias_then_the_product() {
+        let _turn = SWITCHING.lock().unwrap_or_else(|e| e.into_inner());
+        for (m, k, n, stride) in [
+            (11, 37, 70, 75),
+            (6, 40, 64, 64),
+            (3, 0, 5, 9),
+            (1, 9, 17, 20),
+        ] {
+            let a: Vec<f32> = (0..m * k).map(|i| (i as f32 * 0.37).sin()).collect();
+            let b: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+            let bias: Vec<f32> = (0..n).map(|j| (j as f32 * 0.23).sin()).collect();
+            let start: Vec<f32> = (0..m * stride).map(|i| i as f32).collect();
+            for kern in Kernel::all_supported() {
+                set_kernel(kern);
+                let mut want = start.clone();
+                for i in 0..m {
+                    want[i * stride..i * stride + n].copy_from_slice(&bias);
+                }
+                matmul(
+                    MatMut::strided(&mut want, m, n, stride),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&b, k, n),
+                    Accumulate::Add,
+                );
+                let mut got = start.clone();
+                matmul_bias(
+                    MatMut::strided(&mut got, m, n, stride),
+                    MatRef::new(&a, m, k),
+                    MatRef::new(&b, k, n),
+                    &bias,
+                );
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "{kern:?}, {m}x{k}x{n}");
+            }
+        }
+        set_kernel(Kernel::best());
     }
 
     /// The hand-written kernels give exactly the bits of summing `a(i, p) · b(p, j)` over `p`

@@ -15,7 +15,9 @@
 
 use std::ops::Range;
 
-use super::linalg::{matmul, matmul_rows, matmul_tn, matmul_tn_rows, Accumulate, MatMut, MatRef};
+use super::linalg::{
+    matmul, matmul_bias, matmul_rows, matmul_tn, matmul_tn_rows, Accumulate, MatMut, MatRef,
+};
 use super::params::{FlatPolicy, NetLayout};
 use crate::{PolicyKind, OUT_DIM};
 
@@ -172,14 +174,11 @@ fn forward_obs(
     let l0 = net.layers[0];
     let fo = l0.fan_out;
     let z0 = rows_of_mut(&mut tape.z[0], range, fo);
-    for row in z0.chunks_exact_mut(fo) {
-        row.copy_from_slice(&p[l0.bias..l0.bias + fo]);
-    }
-    matmul(
+    matmul_bias(
         MatMut::new(z0, range.len(), fo),
         MatRef::new(rows_of(obs, range, obs_in), range.len(), obs_in),
         MatRef::new(&p[l0.weight..l0.weight + obs_in * fo], obs_in, fo),
-        Accumulate::Add,
+        &p[l0.bias..l0.bias + fo],
     );
 }
 
@@ -217,10 +216,7 @@ fn forward_level(
         let (before, after) = tape.z.split_at_mut(k);
         let input = rows_of(&before[k - 1], range, l.fan_in);
         let out = rows_of_mut(&mut after[0], range, l.fan_out);
-        for row in out.chunks_exact_mut(l.fan_out) {
-            row[..cols].copy_from_slice(&p[l.bias..l.bias + cols]);
-        }
-        matmul(
+        matmul_bias(
             MatMut::strided(out, n, cols, l.fan_out),
             MatRef::new(input, n, l.fan_in),
             MatRef::strided(
@@ -229,7 +225,7 @@ fn forward_level(
                 cols,
                 l.fan_out,
             ),
-            Accumulate::Add,
+            &p[l.bias..l.bias + cols],
         );
         if k < last {
             relu(out);
