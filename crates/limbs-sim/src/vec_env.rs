@@ -219,12 +219,13 @@ impl VecEnv {
     /// The batch with its pool's threads kept awake for up to `linger` after every step
     /// (default zero: they go to sleep as soon as the step is done). A caller with work of
     /// its own between steps (a Python loop drawing actions, the trainer's policy acting
-    /// inside the pool) otherwise pays, every step, for waking threads that fell asleep in the gap,
-    /// which on a virtual machine whose idle CPUs halt costs more than the gap itself. One
-    /// thread fewer than the batch has spins (the caller steps a share itself and its work
-    /// needs a CPU), checking for the next step; it stops as soon as that step begins or
-    /// `linger` has passed, so a caller busy with something else for longer loses at most
-    /// `linger` of each spinning CPU. Results do not depend on it. No effect with one thread.
+    /// inside the pool) otherwise pays, every step, for waking threads that fell asleep in
+    /// the gap, which on a virtual machine whose idle CPUs halt costs more than the gap
+    /// itself. One thread fewer than the batch has spins (the caller steps a share itself
+    /// and its work needs a CPU), checking for the next step; it stops as soon as that step
+    /// begins, `linger` has passed or [`Self::stop_lingering`] is called, so a caller busy
+    /// with something else for longer loses at most `linger` of each spinning CPU. Results
+    /// do not depend on it. No effect with one thread.
     pub fn with_linger(mut self, linger: Duration) -> Self {
         self.linger = linger;
         self
