@@ -10,14 +10,18 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::model::{LINK, OUT_DIM, UNLINK, VALUE};
 
-const HALF_LN_2PI: f32 = 0.918_938_5;
+/// ½·ln(2π), the Gaussian log-density's constant per dimension.
+pub const HALF_LN_2PI: f32 = 0.918_938_5;
 
 /// softplus(x) = ln(1 + eˣ), computed stably.
 pub fn softplus(x: Tensor<2>) -> Tensor<2> {
     x.clone().clamp_min(0.0) + x.abs().neg().exp().log1p()
 }
 
-fn softplus_f32(x: f32) -> f32 {
+/// softplus(x) = ln(1 + eˣ) of one value, computed stably (the same arithmetic as
+/// [`softplus`] on a tensor's elements; the sampler's and the PPO loss's Bernoulli terms).
+#[inline]
+pub fn softplus_f32(x: f32) -> f32 {
     x.max(0.0) + (-x.abs()).exp().ln_1p()
 }
 

@@ -11,16 +11,10 @@
 //! by burn's autodiff: the reference the tests hold the closed form to.
 
 use burn::prelude::*;
-use limbs_policy::dist::{entropy, log_prob};
+use limbs_policy::dist::{entropy, log_prob, softplus_f32 as softplus, HALF_LN_2PI};
 use limbs_policy::model::VALUE;
 
 use crate::config::{AdvantageMode, PpoConfig};
-
-const HALF_LN_2PI: f32 = 0.918_938_5;
-
-fn softplus(x: f32) -> f32 {
-    x.max(0.0) + (-x.abs()).exp().ln_1p()
-}
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
