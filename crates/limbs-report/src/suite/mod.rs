@@ -653,29 +653,24 @@ fn check(args: &SuiteSpec) -> Result<()> {
             });
         }
     }
-    // Overrides that do not apply to a table's scenario fail now, naming the option.
-    let scenarios: std::collections::BTreeSet<&str> = if args.overrides.is_empty() {
-        Default::default()
-    } else {
-        TABLE1
+    // Overrides that do not apply to a table's scenario fail now, naming the option (each
+    // distinct scenario loaded once, none without overrides).
+    if !args.overrides.is_empty() {
+        let scenarios: std::collections::BTreeSet<&str> = TABLE1
             .iter()
             .chain(TABLE2)
             .flat_map(Section::scenarios)
-            .collect()
-    };
-    for scenario in scenarios {
-        let applied = limbs_sim::scenario::load(scenario)
-            .map_err(|e| e.to_string())
-            .and_then(|env| {
-                env.with_overrides(&args.overrides)
-                    .map_err(|e| e.to_string())
-            });
-        if let Err(e) = applied {
-            return Err(ReportError::InvalidOption {
-                field: "--set".into(),
-                value: args.overrides.join(" "),
-                expected: format!("overrides that apply to scenario `{scenario}` ({e})"),
-            });
+            .collect();
+        for scenario in scenarios {
+            let applied = limbs_sim::scenario::load(scenario)
+                .and_then(|env| env.with_overrides(&args.overrides));
+            if let Err(e) = applied {
+                return Err(ReportError::InvalidOption {
+                    field: "--set".into(),
+                    value: args.overrides.join(" "),
+                    expected: format!("overrides that apply to scenario `{scenario}` ({e})"),
+                });
+            }
         }
     }
     // A folder that cannot be written fails now, not after every evaluation has run.
