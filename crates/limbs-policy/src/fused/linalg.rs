@@ -391,16 +391,26 @@ fn hand_written_product(
         let mut buf = cell.borrow_mut();
         let b = oriented(b, tb, &mut buf);
         let (raw, m, n) = Raw::new(dst, a, ta, b, acc == Accumulate::Add, gather);
-        // SAFETY: `set_kernel` selects a hand-written kernel only where the CPU runs it;
-        // the views are bounds-checked and their shapes agree (checked by `product`), so
-        // `raw` addresses only elements inside them.
-        unsafe {
-            match k {
-                Kernel::Avx512 => avx512::run(&raw, m, n),
-                _ => avx2::run(&raw, m, n),
-            }
-        }
+        // SAFETY: the views are bounds-checked and their shapes agree (checked by
+        // `product`), so `raw` addresses only elements inside them.
+        unsafe { run_hand_written(k, &raw, m, n) }
     });
+}
+
+/// Runs `raw` over `m × n` on the hand-written kernel `k` (AVX-512, else AVX2).
+///
+/// # Safety
+/// `k` must be a kernel this CPU runs (`set_kernel` selects only such), and every element
+/// `raw` addresses for `m × n` must lie inside its matrix.
+#[cfg(target_arch = "x86_64")]
+unsafe fn run_hand_written(k: Kernel, raw: &Raw, m: usize, n: usize) {
+    // SAFETY: the caller's contract.
+    unsafe {
+        match k {
+            Kernel::Avx512 => avx512::run(raw, m, n),
+            _ => avx2::run(raw, m, n),
+        }
+    }
 }
 
 /// Raw parts of one product for the hand-written kernels: `C[i][j] (+)= Σ_p A(i, p) · B[p][j]`
@@ -542,14 +552,9 @@ pub fn matmul_bias(dst: MatMut, a: MatRef, b: MatRef, bias: &[f32]) {
         if k != Kernel::GemmCrate && a.rows > 0 && a.cols > 0 && b.cols > 0 {
             let (mut raw, m, n) = Raw::new(dst, a, false, b, false, Gather::All);
             raw.bias = bias.as_ptr();
-            // SAFETY: as in `hand_written_product` (the shapes agree, checked above, and the
-            // views are bounds-checked); `bias` holds the `n` values the kernels read.
-            unsafe {
-                match k {
-                    Kernel::Avx512 => avx512::run(&raw, m, n),
-                    _ => avx2::run(&raw, m, n),
-                }
-            }
+            // SAFETY: the shapes agree (checked above) and the views are bounds-checked;
+            // `bias` holds the `n` values the kernels read.
+            unsafe { run_hand_written(k, &raw, m, n) };
             return;
         }
     }
