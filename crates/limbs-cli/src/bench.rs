@@ -28,16 +28,17 @@ pub struct BenchArgs {
     )]
     scenarios: Vec<String>,
     /// Measured steps per scenario and repetition.
-    #[arg(long, default_value_t = 20_000)]
+    #[arg(long, default_value_t = 20_000, value_parser = crate::count_in(1, 1_000_000_000))]
     steps: usize,
     /// Repetitions; the best and the median are reported.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = crate::count_in(1, 1000))]
     repeats: usize,
     /// Environments in the batch-scaling run.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = crate::count_in(1, crate::MAX_EPISODES))]
     envs: usize,
     /// Thread counts for the batch-scaling run.
-    #[arg(long, value_delimiter = ',', default_value = "1,2")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2",
+          value_parser = crate::count_in(1, limbs_sim::vec_env::MAX_THREADS))]
     threads: Vec<usize>,
     /// Skip the bare-Rapier peer.
     #[arg(long)]
@@ -315,12 +316,10 @@ fn learning_bench(repeats: usize, threads: &[usize], dump: Option<&std::path::Pa
     let mut base = None;
     let mut rows = Vec::new();
     for &t in threads {
-        let pool = (t > 1).then(|| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .expect("pool")
-        });
+        let pool = match t {
+            1 => None,
+            t => Some(rayon::ThreadPoolBuilder::new().num_threads(t).build()?),
+        };
         let mut times = vec![Vec::new(); kernels.len()];
         // The kernels alternate within each repetition, so that both see the same machine.
         for r in 0..repeats.max(3) {
@@ -432,8 +431,25 @@ fn dump_scene(dir: &std::path::Path, name: &str, cfg: &limbs_sim::EnvConfig) -> 
     Ok(())
 }
 
+impl BenchArgs {
+    /// Checks the numbers before anything is measured: at least one step, repetition,
+    /// environment and thread count, each thread count in 1..=256.
+    pub fn validate(&self) -> Result<()> {
+        let max = limbs_sim::vec_env::MAX_THREADS;
+        anyhow::ensure!(self.steps >= 1, "--steps must be at least 1");
+        anyhow::ensure!(self.repeats >= 1, "--repeats must be at least 1");
+        anyhow::ensure!(self.envs >= 1, "--envs must be at least 1");
+        anyhow::ensure!(
+            !self.threads.is_empty() && self.threads.iter().all(|t| (1..=max).contains(t)),
+            "--threads takes thread counts in 1..={max}"
+        );
+        Ok(())
+    }
+}
+
 /// Runs the benchmark and prints a Markdown table.
 pub fn run(args: &BenchArgs) -> Result<()> {
+    args.validate()?;
     println!(
         "limbs bench: {} measured steps x {} repeats, release build, one thread unless stated\n",
         args.steps, args.repeats

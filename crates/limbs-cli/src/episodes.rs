@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use limbs_policy::ActionMode;
 use limbs_sim::controllers::{Controller, RandomController, UprightController};
 use limbs_sim::record::record_episode;
@@ -161,9 +161,6 @@ pub fn eval(
     seed: u64,
     out: Option<&str>,
 ) -> Result<()> {
-    if episodes == 0 {
-        bail!("--episodes must be at least 1");
-    }
     let spec = EvalSpec {
         episodes,
         steps,
@@ -193,7 +190,8 @@ pub fn eval(
         });
         let fields = json.as_object_mut().expect("an object");
         fields.extend(a.provenance.clone());
-        std::fs::write(path, serde_json::to_string_pretty(&json)?)
+        let text = serde_json::to_string_pretty(&json)?;
+        limbs_sim::files::write_bytes_atomic(Path::new(path), text.as_bytes())
             .with_context(|| format!("writing {path}"))?;
     }
     Ok(())

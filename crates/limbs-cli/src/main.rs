@@ -23,6 +23,19 @@ struct Cli {
     command: Command,
 }
 
+/// Parser of a whole-number option in `min..=max`: clap refuses anything else with a message
+/// naming the option and the range, before any work starts.
+pub fn count_in(min: usize, max: usize) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(min as u64..=max as u64)
+}
+
+/// Episodes one evaluation may run (`limbs_sim::evaluation::MAX_EVAL_EPISODES`).
+pub const MAX_EPISODES: usize = limbs_sim::evaluation::MAX_EVAL_EPISODES;
+/// Steps one episode may last (`limbs_sim::config::MAX_EPISODE_STEPS`).
+pub const MAX_STEPS: usize = limbs_sim::config::MAX_EPISODE_STEPS;
+/// Steps one recording may hold (`limbs_sim::record::MAX_FRAMES` frames).
+pub const MAX_RECORDED_STEPS: usize = limbs_sim::record::MAX_FRAMES - 1;
+
 /// Hand-written policies available without a trained model.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PolicyName {
@@ -91,7 +104,7 @@ enum Command {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Steps to record (the episode may end earlier).
-        #[arg(long, default_value_t = 1200)]
+        #[arg(long, default_value_t = 1200, value_parser = count_in(1, MAX_RECORDED_STEPS))]
         steps: usize,
         /// Output path (.json, .json.gz, or .html for a replay page only).
         #[arg(long, default_value = "episode.json")]
@@ -116,11 +129,11 @@ enum Command {
         /// With --model: act with mean torques and thresholded link decisions.
         #[arg(long)]
         deterministic: bool,
-        /// Number of episodes.
-        #[arg(long, default_value_t = 10)]
+        /// Number of episodes (stepped together, one arena each).
+        #[arg(long, default_value_t = 10, value_parser = count_in(1, MAX_EPISODES))]
         episodes: usize,
         /// Steps per episode (the paper's test length is 1200).
-        #[arg(long, default_value_t = 1200)]
+        #[arg(long, default_value_t = 1200, value_parser = count_in(1, MAX_STEPS))]
         steps: usize,
         /// Seed of the batch of episodes (episode k: its own arena stream, as in the suite).
         #[arg(long, default_value_t = 0)]
@@ -182,7 +195,43 @@ fn main() {
     }
 }
 
+/// The checks every command makes on its numbers before it reads a file or starts any work,
+/// from the parsed command line alone: the ranges the libraries enforce (clap's own ranges
+/// refuse most values first; the fuzzer holds the two to agree).
+fn preflight(cli: &Cli) -> Result<()> {
+    match &cli.command {
+        Command::Record { steps, .. } => {
+            anyhow::ensure!(
+                (1..=MAX_RECORDED_STEPS).contains(steps),
+                "--steps must be in 1..={MAX_RECORDED_STEPS}"
+            );
+        }
+        Command::Eval {
+            episodes,
+            steps,
+            seed,
+            ..
+        } => limbs_sim::EvalSpec {
+            episodes: *episodes,
+            steps: *steps,
+            seed: *seed,
+        }
+        .validate()?,
+        Command::Suite(args) => limbs_report::suite::SuiteSpec::from(args).validate()?,
+        Command::Render(args) => args
+            .options([0.0; 3])
+            .validate(limbs_sim::record::MAX_FRAMES)?,
+        Command::Bench(args) => args.validate()?,
+        Command::Scenarios { .. }
+        | Command::Train(_)
+        | Command::Replay { .. }
+        | Command::Plot { .. } => {}
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
+    preflight(&cli)?;
     match cli.command {
         Command::Scenarios { show } => episodes::scenarios(show.as_deref()),
         Command::Record {
@@ -246,5 +295,111 @@ fn run(cli: Cli) -> Result<()> {
         Command::Suite(args) => suite::run(&args),
         Command::Render(args) => viewing::render(&args),
         Command::Bench(args) => bench::run(&args),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+    use limbs_fuzz::{fuzz, Outcome, EXTREMES};
+    use proptest::prelude::*;
+    use std::any::TypeId;
+
+    /// Every option of every subcommand that takes a number: (subcommand, `--long`,
+    /// the other arguments the subcommand requires).
+    fn numeric_options() -> Vec<(String, String, Vec<String>)> {
+        let numeric = [
+            TypeId::of::<usize>(),
+            TypeId::of::<u64>(),
+            TypeId::of::<u32>(),
+            TypeId::of::<u16>(),
+            TypeId::of::<i64>(),
+            TypeId::of::<f32>(),
+            TypeId::of::<f64>(),
+        ];
+        let mut out = Vec::new();
+        for sub in Cli::command().get_subcommands() {
+            let required: Vec<String> = sub
+                .get_arguments()
+                .filter(|a| a.is_required_set())
+                .flat_map(|a| match a.get_long() {
+                    Some(l) => vec![format!("--{l}"), "out.gif".into()],
+                    None => vec!["episode.json".into()],
+                })
+                .collect();
+            for arg in sub.get_arguments() {
+                let Some(long) = arg.get_long() else { continue };
+                if numeric
+                    .iter()
+                    .any(|t| arg.get_value_parser().type_id() == *t)
+                {
+                    out.push((
+                        sub.get_name().to_string(),
+                        format!("--{long}"),
+                        required.clone(),
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn the_numeric_options_are_found() {
+        let found: Vec<String> = numeric_options()
+            .iter()
+            .map(|(s, o, _)| format!("{s} {o}"))
+            .collect();
+        for want in [
+            "eval --episodes",
+            "eval --steps",
+            "record --steps",
+            "suite --jobs",
+            "bench --repeats",
+            "bench --threads",
+            "render --width",
+            "train --stop-after-updates",
+        ] {
+            assert!(found.iter().any(|f| f == want), "{want} not in {found:?}");
+        }
+    }
+
+    /// Every numeric option with extreme and random values, through clap: nothing panics,
+    /// and whatever clap accepts passes the command's own checks ([`preflight`]), so no
+    /// number reaches work that would refuse it late (or panic on it).
+    #[test]
+    fn numeric_options_never_panic_and_clap_agrees_with_the_commands() {
+        let options = numeric_options();
+        let value = prop_oneof![
+            (0..EXTREMES.len()).prop_map(|k| EXTREMES[k].to_string()),
+            any::<u64>().prop_map(|v| v.to_string()),
+            (0u64..20_000).prop_map(|v| v.to_string()),
+            any::<i64>().prop_map(|v| v.to_string()),
+            any::<f32>().prop_map(|v| v.to_string()),
+            (0u64..5000, 0u64..5000).prop_map(|(a, b)| format!("{a},{b}")),
+        ];
+        fuzz("CLI numeric options", (any::<u16>(), value), |(pick, v)| {
+            let (sub, opt, required) = &options[pick as usize % options.len()];
+            let mut argv = vec!["limbs".to_string(), sub.clone()];
+            argv.extend(required.iter().cloned());
+            argv.push(format!("{opt}={v}"));
+            match Cli::try_parse_from(&argv) {
+                Ok(cli) => {
+                    if let Err(e) = preflight(&cli) {
+                        panic!("{argv:?}: clap accepted what the command refuses: {e:#}");
+                    }
+                    Outcome::Accepted
+                }
+                Err(e) => {
+                    let shown = e.to_string();
+                    assert!(
+                        shown.contains(opt.as_str()) || shown.contains("--"),
+                        "{argv:?}: {shown}"
+                    );
+                    Outcome::Rejected
+                }
+            }
+        });
     }
 }

@@ -16,10 +16,10 @@ pub struct SuiteArgs {
     #[arg(long, default_value = "results")]
     out: String,
     /// Episodes per (model, scenario) pair.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = 50, value_parser = crate::count_in(1, crate::MAX_EPISODES))]
     episodes: usize,
     /// Steps per episode (the paper's test length).
-    #[arg(long, default_value_t = 1200)]
+    #[arg(long, default_value_t = 1200, value_parser = crate::count_in(1, crate::MAX_STEPS))]
     steps: usize,
     /// Seed of every evaluation batch (arena k of a batch: its own stream).
     #[arg(long, default_value_t = 1000)]
@@ -29,10 +29,10 @@ pub struct SuiteArgs {
     #[arg(long)]
     sampled: bool,
     /// Evaluations run at once (each is a batch of `episodes` arenas).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = crate::count_in(1, limbs_sim::vec_env::MAX_THREADS))]
     jobs: usize,
     /// Largest limb count of the zero-shot limb sweep of modular policies (0: no sweep).
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12, value_parser = crate::count_in(0, 256))]
     limb_sweep: usize,
     /// Print the plan (every pair's key and model folder, and the models skipped) as JSON
     /// and stop: what a scheduler shards (`python -m limbs.cluster suite` does).

@@ -70,8 +70,12 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         let demo = args.config.is_none() && args.name.is_none();
         let mut cfg = match &args.config {
             Some(p) => {
-                let text = std::fs::read_to_string(p)
-                    .with_context(|| format!("reading {}", p.display()))?;
+                let text = limbs_sim::files::read_text_limited(
+                    p,
+                    limbs_sim::files::MAX_CONFIG_BYTES,
+                    "configs",
+                )
+                .with_context(|| format!("reading {}", p.display()))?;
                 TrainConfig::from_toml_str(&text, &p.display().to_string())?
             }
             None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,

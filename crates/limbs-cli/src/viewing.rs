@@ -21,7 +21,8 @@ pub fn save_recording(rec: &Recording, out: &str, html: Option<&str>) -> Result<
 
 fn write_html(rec: &Recording, out: &str) -> Result<()> {
     let page = replay_html(&ReplayData::from_recording(rec)?)?;
-    std::fs::write(out, page).with_context(|| format!("writing {out}"))?;
+    limbs_sim::files::write_bytes_atomic(std::path::Path::new(out), page.as_bytes())
+        .with_context(|| format!("writing {out}"))?;
     println!("replay page: {out}");
     Ok(())
 }
@@ -40,26 +41,26 @@ pub struct RenderArgs {
     /// Output: .gif (animated), .png (one frame: --start) or .mp4 (needs ffmpeg).
     #[arg(long)]
     out: String,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = 480)]
+    /// Image width in pixels (16 to 4096).
+    #[arg(long, default_value_t = 480, value_parser = crate::count_in(16, 4096))]
     width: usize,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = 360)]
+    /// Image height in pixels (16 to 4096).
+    #[arg(long, default_value_t = 360, value_parser = crate::count_in(16, 4096))]
     height: usize,
     /// Supersampling per axis (1 to 4).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = crate::count_in(1, 4))]
     supersample: usize,
     /// First frame (the frame of a PNG).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = crate::count_in(0, limbs_sim::record::MAX_FRAMES - 1))]
     start: usize,
     /// One past the last frame (default: the end).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::count_in(1, limbs_sim::record::MAX_FRAMES))]
     end: Option<usize>,
     /// Draw every n-th frame.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = crate::count_in(1, limbs_sim::record::MAX_FRAMES))]
     every: usize,
-    /// Vertical field of view in degrees.
-    #[arg(long, default_value_t = 45.0)]
+    /// Vertical field of view in degrees (5 to 120).
+    #[arg(long, default_value_t = 45.0, value_parser = parse_fov)]
     fov: f32,
     /// Fixed camera position `x,y,z` (m, world); without it the camera follows the limbs.
     #[arg(long, value_parser = parse_v3)]
@@ -70,6 +71,15 @@ pub struct RenderArgs {
     /// Offset `x,y,z` (m) of a following camera from the limbs' centre.
     #[arg(long, value_parser = parse_v3, default_value = "-6,-6.5,4.5", conflicts_with = "eye")]
     follow_offset: [f32; 3],
+}
+
+fn parse_fov(s: &str) -> Result<f32, String> {
+    let v: f32 = s.trim().parse().map_err(|e| format!("`{s}`: {e}"))?;
+    if (5.0..=120.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not in 5 to 120 degrees"))
+    }
 }
 
 fn parse_v3(s: &str) -> Result<[f32; 3], String> {
@@ -83,30 +93,37 @@ fn parse_v3(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
+impl RenderArgs {
+    /// The renderer's options; a fixed camera given no `--target` looks at `centroid`.
+    pub fn options(&self, centroid: [f32; 3]) -> RenderOptions {
+        let camera = match (self.eye, self.target) {
+            (Some(eye), Some(target)) => CameraMode::Fixed { eye, target },
+            (Some(eye), None) => CameraMode::Fixed {
+                eye,
+                target: centroid,
+            },
+            (None, _) => CameraMode::Follow {
+                offset: self.follow_offset,
+            },
+        };
+        RenderOptions {
+            width: self.width,
+            height: self.height,
+            supersample: self.supersample,
+            start: self.start,
+            end: self.end,
+            every: self.every,
+            fov_deg: self.fov,
+            camera,
+        }
+    }
+}
+
 /// `limbs render EP --out ep.gif`.
 pub fn render(args: &RenderArgs) -> Result<()> {
     let rec = Recording::load(&args.episode)?;
     let data = ReplayData::from_recording(&rec)?;
-    let camera = match (args.eye, args.target) {
-        (Some(eye), Some(target)) => CameraMode::Fixed { eye, target },
-        (Some(eye), None) => CameraMode::Fixed {
-            eye,
-            target: data.centroid(args.start.min(data.frames - 1)),
-        },
-        (None, _) => CameraMode::Follow {
-            offset: args.follow_offset,
-        },
-    };
-    let opts = RenderOptions {
-        width: args.width,
-        height: args.height,
-        supersample: args.supersample,
-        start: args.start,
-        end: args.end,
-        every: args.every,
-        fov_deg: args.fov,
-        camera,
-    };
+    let opts = args.options(data.centroid(args.start.min(data.frames.saturating_sub(1))));
     let n = render_episode(&data, opts, &args.out)?;
     println!("rendered {n} frame(s) of {} to {}", args.episode, args.out);
     Ok(())

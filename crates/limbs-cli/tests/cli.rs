@@ -350,7 +350,7 @@ fn record_replay_and_render_produce_viewable_files() {
     assert!(!bad.status.success());
     let msg = String::from_utf8_lossy(&bad.stderr);
     assert!(
-        msg.contains("`width`") && msg.contains("16 to 4096"),
+        msg.contains("--width") && msg.contains("16..=4096"),
         "{msg}"
     );
     std::fs::remove_dir_all(&dir).ok();

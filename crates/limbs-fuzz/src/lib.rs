@@ -1,15 +1,18 @@
 //! # limbs-fuzz
 //!
-//! Property-based fuzzing (proptest) of the three parsers that read users' files: scenario
-//! and training configs (TOML), episode recordings (JSON) and checkpoints (safetensors with
-//! a JSON header). Each fuzzer in `tests/` starts from valid files, applies a few random
+//! Property-based fuzzing (proptest) of every parser that reads users' input: scenario and
+//! training configs (TOML) and `--set` overrides, episode recordings (JSON), checkpoints
+//! (safetensors with a JSON header) and the resume of a run from one, and the logs that
+//! `limbs plot` reads. Each fuzzer in `tests/` starts from valid input, applies a few random
 //! edits ([`TextEdit`] on the text or bytes, [`JsonEdit`] on the parsed document), feeds the
 //! result to the parser and, where it is accepted, to what runs on it (an arena, a policy,
-//! the renderer). The property is always the same: no input panics; bad input is an error.
+//! the renderer, the plots). The property is always at least this: no input panics; bad
+//! input is an error. (The command line's numeric options are fuzzed beside the `limbs`
+//! binary, in `limbs-cli`'s unit tests, with [`fuzz`] and [`EXTREMES`].)
 //!
 //! `LIMBS_FUZZ_CASES` sets the inputs per fuzzer ([`cases`]; 256 by default, as the test
-//! suite runs them). The closing note of issue 17 records the 10^5-input runs:
-//! `LIMBS_FUZZ_CASES=100000 cargo test --release -p limbs-fuzz`.
+//! suite runs them): `LIMBS_FUZZ_CASES=100000 cargo test --release -p limbs-fuzz -p
+//! limbs-cli` is the long run whose times the README records.
 
 use proptest::prelude::*;
 use serde_json::Value;

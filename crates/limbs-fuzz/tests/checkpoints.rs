@@ -1,7 +1,10 @@
-//! Fuzzes the checkpoint reader: a trained run's `checkpoint.safetensors` (optimiser and
-//! resume state included) and `final.safetensors`, edited in their JSON header (the tensor
-//! table and the `limbs` metadata, with or without its checksum) or in their bytes. An
-//! accepted checkpoint restores its optimiser state and acts a few steps in its arena.
+//! Fuzzes the checkpoint reader and the resume that reads it: a trained run's
+//! `checkpoint.safetensors` (optimiser and resume state included) and `final.safetensors`,
+//! edited in their JSON header (the tensor table and the `limbs` metadata) or in their
+//! bytes. An edited file either keeps its stored checksum, and then any change at all must
+//! be refused, or is sealed again ([`seal`]), so that the edits reach the checks behind the
+//! checksum. An accepted checkpoint restores its optimiser state and acts a few steps in
+//! its arena; the resume fuzzer resumes a run folder from it.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -11,7 +14,7 @@ use limbs_fuzz::{
 };
 use limbs_policy::ActionMode;
 use limbs_sim::{evaluate, EvalSpec};
-use limbs_train::checkpoint::{from_bytes, restore_optimizer};
+use limbs_train::checkpoint::{checksum_placeholder, from_bytes, restore_optimizer, seal};
 use limbs_train::trainer::{train, RunOptions};
 use limbs_train::TrainConfig;
 use proptest::prelude::*;
@@ -77,17 +80,11 @@ fn join(header: &Value, data: &[u8]) -> Vec<u8> {
 enum Target {
     /// The tensor table (names, dtypes, shapes, offsets).
     Table(Vec<JsonEdit>),
-    /// The `limbs` metadata; `keep_checksum: false` removes the checksum first, so that
-    /// edits of the tensors reach the checks behind it.
-    Meta {
-        edits: Vec<JsonEdit>,
-        keep_checksum: bool,
-    },
-    /// The data bytes, the checksum removed or kept.
-    Data {
-        edits: Vec<TextEdit>,
-        keep_checksum: bool,
-    },
+    /// The `limbs` metadata; `reseal: true` seals the edited file again, so that the edits
+    /// reach the checks behind the checksum.
+    Meta { edits: Vec<JsonEdit>, reseal: bool },
+    /// The data bytes, the file sealed again or not.
+    Data { edits: Vec<TextEdit>, reseal: bool },
     /// The whole file as bytes.
     Whole(Vec<TextEdit>),
 }
@@ -95,31 +92,42 @@ enum Target {
 fn target() -> impl Strategy<Value = Target> {
     prop_oneof![
         json_edits().prop_map(Target::Table),
-        (json_edits(), any::<bool>()).prop_map(|(edits, keep_checksum)| Target::Meta {
-            edits,
-            keep_checksum
-        }),
-        (text_edits(), any::<bool>()).prop_map(|(edits, keep_checksum)| Target::Data {
-            edits,
-            keep_checksum
-        }),
+        (json_edits(), any::<bool>()).prop_map(|(edits, reseal)| Target::Meta { edits, reseal }),
+        (text_edits(), any::<bool>()).prop_map(|(edits, reseal)| Target::Data { edits, reseal }),
         text_edits().prop_map(Target::Whole),
     ]
 }
 
-fn edit_meta(header: &mut Value, keep_checksum: bool, edits: &[JsonEdit]) {
+/// Edits the `limbs` metadata; with `reseal`, its checksum becomes the placeholder that
+/// [`seal`] fills in after the file is joined again.
+fn edit_meta(header: &mut Value, reseal: bool, edits: &[JsonEdit]) {
     let Some(text) = header["__metadata__"]["limbs"].as_str() else {
         return;
     };
     let mut meta: Value = serde_json::from_str(text).unwrap();
-    if !keep_checksum {
-        meta.as_object_mut().unwrap().remove("checksum");
-    }
     apply_json(&mut meta, edits);
+    if reseal {
+        if let Some(m) = meta.as_object_mut() {
+            m.insert("checksum".into(), Value::from(checksum_placeholder()));
+        }
+    }
     header["__metadata__"]["limbs"] = Value::from(meta.to_string());
 }
 
-fn mutate(seed: &[u8], t: &Target) -> Vec<u8> {
+/// The file after its edits; `true` when it was sealed again (its checksum describes it).
+fn mutate(seed: &[u8], t: &Target) -> (Vec<u8>, bool) {
+    let (bytes, reseal) = edited(seed, t);
+    if !reseal {
+        return (bytes, false);
+    }
+    let mut bytes = bytes;
+    // An edit may have removed the placeholder (the metadata replaced whole): then the file
+    // stays as edited, with no valid checksum.
+    let sealed = seal(&mut bytes).is_ok();
+    (bytes, sealed)
+}
+
+fn edited(seed: &[u8], t: &Target) -> (Vec<u8>, bool) {
     let (mut header, data) = split(seed).expect("seeds are whole");
     match t {
         Target::Table(edits) => {
@@ -128,23 +136,17 @@ fn mutate(seed: &[u8], t: &Target) -> Vec<u8> {
             if let (Some(m), Some(o)) = (meta, header.as_object_mut()) {
                 o.insert("__metadata__".into(), m);
             }
-            join(&header, data)
+            (join(&header, data), false)
         }
-        Target::Meta {
-            edits,
-            keep_checksum,
-        } => {
-            edit_meta(&mut header, *keep_checksum, edits);
-            join(&header, data)
+        Target::Meta { edits, reseal } => {
+            edit_meta(&mut header, *reseal, edits);
+            (join(&header, data), *reseal)
         }
-        Target::Data {
-            edits,
-            keep_checksum,
-        } => {
-            edit_meta(&mut header, *keep_checksum, &[]);
-            join(&header, &apply_text(data, edits))
+        Target::Data { edits, reseal } => {
+            edit_meta(&mut header, *reseal, &[]);
+            (join(&header, &apply_text(data, edits)), *reseal)
         }
-        Target::Whole(edits) => apply_text(seed, edits),
+        Target::Whole(edits) => (apply_text(seed, edits), false),
     }
 }
 
@@ -173,14 +175,26 @@ fn exercise(loaded: limbs_train::Loaded, path: &Path) {
     let _ = evaluate(&mut agent, &env, spec);
 }
 
+/// Whether `a` and `b` hold the same checkpoint: the same bytes, or the same safetensors
+/// document written again (an edit that re-serialised the header without changing it).
+fn same_file(a: &[u8], b: &[u8]) -> bool {
+    a == b
+        || matches!((split(a), split(b)), (Some((ha, da)), Some((hb, db))) if ha == hb && da == db)
+}
+
 #[test]
-fn checkpoints_never_panic() {
+fn checkpoints_never_panic_and_any_unsealed_change_is_refused() {
     fuzz("checkpoints", (any::<u8>(), target()), |(pick, t)| {
         let seeds = seeds();
-        let bytes = mutate(&seeds[pick as usize % seeds.len()], &t);
+        let seed = &seeds[pick as usize % seeds.len()];
+        let (bytes, sealed) = mutate(seed, &t);
         let path = PathBuf::from("fuzz.safetensors");
         match from_bytes(&bytes, &path, &limbs_policy::cpu()) {
             Ok(loaded) => {
+                assert!(
+                    sealed || same_file(seed, &bytes),
+                    "a changed checkpoint that kept its old checksum was accepted ({t:?})"
+                );
                 exercise(loaded, &path);
                 Outcome::Accepted
             }
@@ -189,20 +203,148 @@ fn checkpoints_never_panic() {
     });
 }
 
+/// Resumes a run folder holding `bytes` as its checkpoint, without training: the run stops
+/// at the update the checkpoint records, after building its arenas, agent and optimiser
+/// from it and replaying its episodes.
+fn resume_from(bytes: &[u8], update: usize, scratch: &Path) -> Result<(), limbs_train::TrainError> {
+    std::fs::remove_dir_all(scratch).ok();
+    std::fs::create_dir_all(scratch).unwrap();
+    std::fs::write(scratch.join("checkpoint.safetensors"), bytes).unwrap();
+    let opts = RunOptions {
+        runs_dir: scratch.parent().unwrap().to_path_buf(),
+        command_line: "fuzz".into(),
+        overwrite: false,
+        progress: false,
+        stop_after_updates: Some(update.max(1)),
+    };
+    limbs_train::trainer::resume(scratch, &opts).map(|_| ())
+}
+
+#[test]
+fn resumes_never_panic() {
+    let scratch = std::env::temp_dir().join(format!("limbs-fuzz-resume-{}", std::process::id()));
+    let resumable = |b: &Vec<u8>| {
+        split(b).is_some_and(|(h, _)| {
+            h["__metadata__"]["limbs"]
+                .as_str()
+                .is_some_and(|m| m.contains("\"resume\":{"))
+        })
+    };
+    fuzz("resumes", (any::<u8>(), json_edits()), |(pick, edits)| {
+        let seeds: Vec<&Vec<u8>> = seeds().iter().filter(|b| resumable(b)).collect();
+        let seed = seeds[pick as usize % seeds.len()];
+        let (bytes, _) = mutate(
+            seed,
+            &Target::Meta {
+                edits,
+                reseal: true,
+            },
+        );
+        let Ok(loaded) = from_bytes(&bytes, Path::new("fuzz"), &limbs_policy::cpu()) else {
+            return Outcome::Rejected;
+        };
+        let env = loaded.training_scenario().unwrap();
+        let t = &env.terrain;
+        let cfg = &loaded.meta.config;
+        if t.tiles_x * t.tiles_y > 4096
+            || env.episode.num_limbs > 24
+            || cfg.env.num_envs > 8
+            || cfg.env.threads > 2
+        {
+            return Outcome::Rejected;
+        }
+        match resume_from(&bytes, loaded.meta.update, &scratch) {
+            Ok(()) => Outcome::Accepted,
+            Err(_) => Outcome::Rejected,
+        }
+    });
+    std::fs::remove_dir_all(&scratch).ok();
+}
+
+/// A header that says 8 limbs, or 4, beside state for the run's 3 is refused, sealed or
+/// not, before anything is built from it; so is one whose checksum field is gone.
+#[test]
+fn a_header_that_disagrees_with_the_run_state_is_refused() {
+    let seed = &seeds()[0];
+    for limbs in [4, 8] {
+        let edit = |meta: &mut Value| {
+            let n = &mut meta["scenario"]["episode"]["num_limbs"];
+            assert_eq!(n.as_u64(), Some(3));
+            *n = Value::from(limbs);
+        };
+        for reseal in [false, true] {
+            let (mut header, data) = split(seed).unwrap();
+            let mut meta: Value =
+                serde_json::from_str(header["__metadata__"]["limbs"].as_str().unwrap()).unwrap();
+            edit(&mut meta);
+            if reseal {
+                meta["checksum"] = Value::from(checksum_placeholder());
+            }
+            header["__metadata__"]["limbs"] = Value::from(meta.to_string());
+            let mut bytes = join(&header, data);
+            if reseal {
+                seal(&mut bytes).unwrap();
+            }
+            let e = from_bytes(&bytes, Path::new("edited"), &limbs_policy::cpu())
+                .err()
+                .expect("refused")
+                .to_string();
+            let why = if reseal {
+                "reward scaler"
+            } else {
+                "checksum mismatch"
+            };
+            assert!(e.contains(why), "{limbs} limbs, resealed {reseal}: {e}");
+        }
+    }
+    let (mut header, data) = split(seed).unwrap();
+    let mut meta: Value =
+        serde_json::from_str(header["__metadata__"]["limbs"].as_str().unwrap()).unwrap();
+    meta.as_object_mut().unwrap().remove("checksum");
+    header["__metadata__"]["limbs"] = Value::from(meta.to_string());
+    let e = from_bytes(
+        &join(&header, data),
+        Path::new("edited"),
+        &limbs_policy::cpu(),
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(e.contains("no checksum"), "{e}");
+}
+
+/// Every single byte of a checkpoint's header, changed, makes the file refused.
+#[test]
+fn every_changed_header_byte_is_refused() {
+    let seed = &seeds()[1];
+    let n = u64::from_le_bytes(seed[..8].try_into().unwrap()) as usize;
+    for at in 0..8 + n {
+        for flip in [0x01u8, 0x20] {
+            let mut bytes = seed.clone();
+            bytes[at] ^= flip;
+            assert!(
+                from_bytes(&bytes, Path::new("flipped"), &limbs_policy::cpu()).is_err(),
+                "byte {at} of {} xor {flip:#x} was accepted",
+                8 + n
+            );
+        }
+    }
+}
+
 /// The seeds themselves load (the fuzzer starts from valid files), and an edit that keeps
 /// the checksum but changes the data is always refused.
 #[test]
 fn seeds_load_and_changed_data_fails_the_checksum() {
     for s in seeds() {
         from_bytes(s, Path::new("seed"), &limbs_policy::cpu()).unwrap();
-        let bad = mutate(
+        let (bad, _) = mutate(
             s,
             &Target::Data {
                 edits: vec![TextEdit::Replace {
                     at: 30000,
                     byte: 0x7f,
                 }],
-                keep_checksum: true,
+                reseal: false,
             },
         );
         let e = from_bytes(&bad, Path::new("bad"), &limbs_policy::cpu())

@@ -1,6 +1,8 @@
 //! Fuzzes the TOML parsers: scenarios (`EnvConfig`), training configs (`TrainConfig`) and
-//! `KEY=VALUE` overrides. An accepted scenario is built into an arena and stepped; an
-//! accepted training config builds its arena config and its policy.
+//! `KEY=VALUE` overrides (`--set`). An accepted scenario is built into an arena and
+//! stepped; an accepted training config builds its arena config and its policy, and every
+//! value a run uses later (its evaluations, its threads) has passed its range check; an
+//! accepted override changes its own key and nothing else.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -195,6 +197,17 @@ fn training_configs_never_panic() {
             let Ok(env) = cfg.env_config() else {
                 return Outcome::Rejected;
             };
+            // What a run uses after it claims its folder was checked with the config.
+            let spec = limbs_sim::EvalSpec {
+                episodes: cfg.eval.episodes,
+                steps: cfg.eval.steps,
+                seed: 0,
+            };
+            assert!(
+                spec.validate().is_ok(),
+                "accepted eval settings a run refuses later: {spec:?}"
+            );
+            assert!((1..=limbs_sim::vec_env::MAX_THREADS).contains(&cfg.env.threads));
             let p = &cfg.policy;
             if p.hidden * p.hidden * p.layers <= 1 << 20 {
                 let _ = limbs_policy::Policy::new(
@@ -209,4 +222,136 @@ fn training_configs_never_panic() {
             Outcome::Accepted
         },
     );
+}
+
+/// Every dotted key of the resolved default training config, and a few that are not.
+fn train_keys() -> &'static [String] {
+    static S: OnceLock<Vec<String>> = OnceLock::new();
+    S.get_or_init(|| {
+        let doc = toml::Value::try_from(TrainConfig::default()).unwrap();
+        let mut out = Vec::new();
+        let mut stack = vec![(String::new(), &doc)];
+        while let Some((prefix, v)) = stack.pop() {
+            match v {
+                toml::Value::Table(t) => {
+                    for (k, v) in t {
+                        let key = if prefix.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{prefix}.{k}")
+                        };
+                        stack.push((key, v));
+                    }
+                }
+                _ => out.push(prefix),
+            }
+        }
+        out.extend(["ppo", "ppo.", ".lr", "", "ppo.lr.x"].map(String::from));
+        out.sort();
+        out
+    })
+}
+
+/// Every leaf of a TOML document as (dotted key, value).
+fn leaves(v: &toml::Value) -> std::collections::BTreeMap<String, String> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![(String::new(), v)];
+    while let Some((prefix, v)) = stack.pop() {
+        match v {
+            toml::Value::Table(t) => t.iter().for_each(|(k, v)| {
+                stack.push((
+                    if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    },
+                    v,
+                ))
+            }),
+            other => {
+                out.insert(prefix, other.to_string());
+            }
+        }
+    }
+    out
+}
+
+/// What stands between a key and its value, or after the value: the separators users type
+/// and the ones that smuggle a second setting in.
+const JOINERS: &[&str] = &[
+    "=", " = ", "==", "", "\n", "\r\n", "\0", ";", " ", "\t", "=\n",
+];
+
+#[test]
+fn set_overrides_never_panic_and_change_only_their_key() {
+    let strategy = (
+        any::<u16>(),
+        0..JOINERS.len(),
+        0..EXTREMES.len(),
+        proptest::option::of((0..JOINERS.len(), any::<u16>(), 0..EXTREMES.len())),
+    );
+    let base = TrainConfig::default();
+    let before = leaves(&toml::Value::try_from(&base).unwrap());
+    fuzz("--set overrides", strategy, |(k, j, v, tail)| {
+        let keys = train_keys();
+        let key = &keys[k as usize % keys.len()];
+        let mut item = format!("{key}{}{}", JOINERS[j], EXTREMES[v]);
+        if let Some((sep, k2, v2)) = tail {
+            item.push_str(&format!(
+                "{}{}={}",
+                JOINERS[sep],
+                keys[k2 as usize % keys.len()],
+                EXTREMES[v2]
+            ));
+        }
+        let result = base.with_overrides(std::slice::from_ref(&item));
+        let control = item.chars().any(|c| c.is_control());
+        match result {
+            Ok(cfg) => {
+                assert!(
+                    !control,
+                    "an override holding a control character was accepted: {item:?}"
+                );
+                let after = leaves(&toml::Value::try_from(&cfg).unwrap());
+                let set = item
+                    .split_once('=')
+                    .map(|(k, _)| k.trim())
+                    .unwrap_or_default();
+                for (leaf, value) in &after {
+                    if before.get(leaf) != Some(value) {
+                        assert!(
+                            leaf == set || leaf.starts_with(&format!("{set}.")),
+                            "override {item:?} changed `{leaf}` too"
+                        );
+                    }
+                }
+                Outcome::Accepted
+            }
+            Err(_) => Outcome::Rejected,
+        }
+    });
+}
+
+/// The reproducer: a second setting after a line break is an error, not dropped.
+#[test]
+fn a_second_setting_after_a_line_break_is_refused() {
+    for item in [
+        "ppo.lr=1e-4\nppo.clip=3",
+        "ppo.lr=1e-4\r\nppo.clip=3",
+        "ppo.lr=1e-4\0",
+    ] {
+        let e = TrainConfig::default()
+            .with_overrides(&[item.to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("one line") && e.contains("ppo.lr"),
+            "{item:?}: {e}"
+        );
+        let e = EnvConfig::default()
+            .with_overrides(&[item.replace("ppo.lr", "limb.mass")])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("one line"), "{item:?}: {e}");
+    }
 }

@@ -16,7 +16,7 @@ use crate::figures::method_color;
 use crate::figures::{write_line_panels, write_stacked_panels, LinePanel, Series, StackedPanel};
 use crate::training_curves::{dir_name, sub_dirs, TRAINING_TASKS};
 use limbs_policy::{Body, Method};
-use limbs_train::metrics::{read_jsonl, EvalRow, UpdateRow};
+use limbs_train::metrics::{read_eval_log, read_update_log, EvalRow, UpdateRow};
 
 use crate::{io_err, ReportError};
 
@@ -52,7 +52,7 @@ pub fn assembly_sizes_over_training(
                 if !log.exists() {
                     continue;
                 }
-                let logged: Vec<UpdateRow> = read_jsonl::<UpdateRow>(&log)?
+                let logged: Vec<UpdateRow> = read_update_log(&log)?
                     .into_iter()
                     .filter(|r| !r.limbs_by_assembly_size.is_empty())
                     .collect();
@@ -82,7 +82,8 @@ pub fn assembly_sizes_over_training(
     if !panels.is_empty() {
         write_stacked_panels(&out.join("assembly-sizes-training"), &panels, (560, 420))?;
         let path = out.join("assembly-sizes-training.csv");
-        std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
+        limbs_sim::files::write_bytes_atomic(&path, csv.as_bytes())
+            .map_err(|e| io_err(&path, e))?;
     }
     Ok(panels)
 }
@@ -107,7 +108,8 @@ pub fn bin_distribution(rows: &[UpdateRow], bins: usize) -> Vec<(f64, Vec<f64>)>
         .unwrap_or(0);
     let mut acc: BTreeMap<usize, (f64, Vec<f64>, usize)> = BTreeMap::new();
     for r in rows {
-        let b = ((r.global_step - 1) * bins / max_step).min(bins - 1);
+        let b = (r.global_step.saturating_sub(1).saturating_mul(bins) / max_step)
+            .min(bins.saturating_sub(1));
         let e = acc.entry(b).or_insert_with(|| (0.0, vec![0.0; sizes], 0));
         e.0 += r.global_step as f64;
         for (k, f) in r.limbs_by_assembly_size.iter().enumerate() {
@@ -173,7 +175,7 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, Report
             };
             let log = run.join("eval.jsonl");
             if log.exists() {
-                runs.entry(k).or_default().push(read_jsonl(&log)?);
+                runs.entry(k).or_default().push(read_eval_log(&log)?);
             }
         }
         if runs.is_empty() {
@@ -190,7 +192,7 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, Report
             for seed in sub_dirs(&six)? {
                 let log = seed.join("eval.jsonl");
                 if log.exists() {
-                    runs.entry(6).or_default().push(read_jsonl(&log)?);
+                    runs.entry(6).or_default().push(read_eval_log(&log)?);
                 }
             }
         }
@@ -250,7 +252,8 @@ pub fn limb_count(root: &Path, out: &Path) -> Result<Vec<LimbCountPoint>, Report
             ));
         }
         let path = out.join("limb-count.csv");
-        std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
+        limbs_sim::files::write_bytes_atomic(&path, csv.as_bytes())
+            .map_err(|e| io_err(&path, e))?;
     }
     Ok(points)
 }

@@ -60,7 +60,32 @@ pub fn register_font() {
     });
 }
 
-/// A chart with the project's layout (caption, margins, label areas) on `area`.
+/// The largest axis bound a figure draws: beyond it a value is no score, step count or
+/// fraction of this project but a damaged log, and plotters' tick search would not end
+/// on an infinite axis.
+pub const MAX_AXIS_BOUND: f64 = 1e15;
+
+/// An error unless `x` and `y` are finite ranges within ±[`MAX_AXIS_BOUND`] with `end >
+/// start`.
+pub(crate) fn check_axes(
+    caption: &str,
+    x: &std::ops::Range<f64>,
+    y: &std::ops::Range<f64>,
+) -> Result<(), ReportError> {
+    for (name, r) in [("x", x), ("y", y)] {
+        let within = |v: f64| v.is_finite() && v.abs() <= MAX_AXIS_BOUND;
+        if !(within(r.start) && within(r.end) && r.end > r.start) {
+            return Err(ReportError::Plot(format!(
+                "`{caption}`: the {name} axis would run from {} to {}; a figure's values must be finite and within ±{MAX_AXIS_BOUND:e} (is a log damaged?)",
+                r.start, r.end
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// A chart with the project's layout (caption, margins, label areas) on `area`; axes that
+/// are not finite ranges within ±[`MAX_AXIS_BOUND`] are an error ([`check_axes`]).
 pub(crate) fn chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,
     caption: &str,
@@ -71,6 +96,7 @@ pub(crate) fn chart<'a, DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
+    check_axes(caption, &x, &y)?;
     ChartBuilder::on(area)
         .caption(caption, ("sans-serif", caption_size))
         .margin(12)
@@ -292,8 +318,8 @@ impl Panel for StackedPanel {
         DB::ErrorType: 'static,
     {
         let p = self;
-        let x_max = p.rows.last().map(|r| r.0).unwrap_or(1.0).max(1.0);
-        let x_min = p.rows.first().map(|r| r.0).unwrap_or(0.0).min(x_max - 1.0);
+        let x_max = p.rows.iter().map(|r| r.0).fold(1.0f64, f64::max);
+        let x_min = p.rows.iter().map(|r| r.0).fold(x_max - 1.0, f64::min);
         let mut chart = chart(area, &p.title, 20, x_min..x_max, 0.0..1.0)?;
         chart
             .configure_mesh()

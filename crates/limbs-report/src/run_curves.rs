@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use limbs_train::metrics::{read_jsonl, EvalRow, UpdateRow};
+use limbs_train::metrics::{read_eval_log, read_update_log, EvalRow, UpdateRow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -46,10 +46,12 @@ where
         .map(|r| (r.global_step as f64, r.normalized_mean, r.normalized_std))
         .collect();
     let x_max = updates
-        .last()
-        .map(|r| r.global_step as f64)
-        .unwrap_or(1.0)
-        .max(1.0);
+        .iter()
+        .map(|r| r.global_step)
+        .chain(evals.iter().map(|r| r.global_step))
+        .max()
+        .unwrap_or(1)
+        .max(1) as f64;
     let y_max = train
         .iter()
         .map(|p| p.1)
@@ -113,7 +115,7 @@ pub fn curves(
 /// Draws a run folder's `curves.{png,svg}` from its `metrics.jsonl` and `eval.jsonl`,
 /// titled `title`.
 pub fn run_folder_curves(dir: &Path, title: &str) -> Result<(), ReportError> {
-    let updates: Vec<UpdateRow> = read_jsonl(&dir.join("metrics.jsonl"))?;
-    let evals: Vec<EvalRow> = read_jsonl(&dir.join("eval.jsonl"))?;
+    let updates: Vec<UpdateRow> = read_update_log(&dir.join("metrics.jsonl"))?;
+    let evals: Vec<EvalRow> = read_eval_log(&dir.join("eval.jsonl"))?;
     curves(dir, title, &updates, &evals)
 }

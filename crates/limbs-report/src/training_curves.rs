@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use limbs_train::metrics::{read_jsonl, EvalRow};
+use limbs_train::metrics::{read_eval_log, EvalRow};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -75,7 +75,7 @@ pub fn discover(root: &Path) -> Result<Vec<RunCurve>, ReportError> {
                         task: dir_name(&task),
                         method: dir_name(&method),
                         seed: dir_name(&seed),
-                        evals: read_jsonl(&log)?,
+                        evals: read_eval_log(&log)?,
                     });
                 }
             }
@@ -274,7 +274,7 @@ pub fn training_curves(root: &Path, out: &Path) -> Result<TrainingCurves, Report
         }
     }
     let path = out.join("training-curves.csv");
-    std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
+    limbs_sim::files::write_bytes_atomic(&path, csv.as_bytes()).map_err(|e| io_err(&path, e))?;
     Ok(TrainingCurves { tasks, figures })
 }
 

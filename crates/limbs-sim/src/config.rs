@@ -536,12 +536,10 @@ impl EnvConfig {
     pub fn with_overrides(&self, overrides: &[String]) -> SimResult<Self> {
         let mut doc = toml::Value::try_from(self).expect("EnvConfig always serialises");
         for item in overrides {
-            let (key, raw) = item.split_once('=').ok_or_else(|| SimError::Override {
+            let (key, value) = parse_override(item).map_err(|message| SimError::Override {
                 key: item.clone(),
-                message: "expected KEY=VALUE".into(),
+                message,
             })?;
-            let key = key.trim();
-            let value = parse_toml_literal(raw.trim());
             set_dotted(&mut doc, key, value).map_err(|message| SimError::Override {
                 key: key.to_string(),
                 message,
@@ -567,12 +565,33 @@ pub fn is_empty_toml(text: &str) -> bool {
     })
 }
 
-/// Parses a TOML literal (`1.5`, `true`, `"x"`, `[1, 2]`); falls back to a plain string.
+/// Splits one `KEY=VALUE` override into its dotted key and its value
+/// ([`parse_toml_literal`]). An override is one line: a line break or another control
+/// character anywhere in it is an error (it would smuggle a second setting past the
+/// parser), and so are a missing `=` and an empty key.
+pub fn parse_override(item: &str) -> Result<(&str, toml::Value), String> {
+    if let Some(c) = item.chars().find(|c| c.is_control()) {
+        return Err(format!(
+            "an override is one KEY=VALUE on one line; it holds the control character {c:?} (pass each setting as its own --set)"
+        ));
+    }
+    let (key, raw) = item
+        .split_once('=')
+        .ok_or_else(|| "expected KEY=VALUE".to_string())?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err("expected KEY=VALUE; the key is empty".into());
+    }
+    Ok((key, parse_toml_literal(raw.trim())))
+}
+
+/// Parses a TOML literal (`1.5`, `true`, `"x"`, `[1, 2]`); falls back to a plain string
+/// (also when the text would be more than one TOML value).
 pub fn parse_toml_literal(raw: &str) -> toml::Value {
     let wrapped = format!("v = {raw}");
     match toml::from_str::<toml::Table>(&wrapped) {
-        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
-        Err(_) => toml::Value::String(raw.to_string()),
+        Ok(mut t) if t.len() == 1 => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        _ => toml::Value::String(raw.to_string()),
     }
 }
 

@@ -20,6 +20,33 @@ pub struct EvalSpec {
     pub seed: u64,
 }
 
+/// The most episodes one evaluation runs: they are stepped together, one arena each, so
+/// this bounds its memory (the paper tests on 50).
+pub const MAX_EVAL_EPISODES: usize = 10_000;
+
+impl EvalSpec {
+    /// Checks the episode count (1..=[`MAX_EVAL_EPISODES`]) and the episode length
+    /// (1..=[`crate::config::MAX_EPISODE_STEPS`]); the error names the field.
+    pub fn validate(&self) -> SimResult<()> {
+        if !(1..=MAX_EVAL_EPISODES).contains(&self.episodes) {
+            return Err(crate::SimError::invalid(
+                "episodes",
+                self.episodes,
+                &format!("an integer in 1..={MAX_EVAL_EPISODES}"),
+            ));
+        }
+        let max = crate::config::MAX_EPISODE_STEPS;
+        if !(1..=max).contains(&self.steps) {
+            return Err(crate::SimError::invalid(
+                "steps",
+                self.steps,
+                &format!("an integer in 1..={max} (steps per episode)"),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Result of an evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvalResult {
@@ -82,6 +109,7 @@ pub fn evaluate(
     env_cfg: &EnvConfig,
     spec: EvalSpec,
 ) -> SimResult<EvalResult> {
+    spec.validate()?;
     let EvalSpec {
         episodes,
         steps,

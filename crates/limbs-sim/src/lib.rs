@@ -10,6 +10,7 @@
 //!   named, data-driven scenarios of the paper's tables.
 //! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom.
 //! * [`record`] — the JSON episode format read by the viewers and by analysis.
+//! * [`files`] — reading users' files within a size limit, writing outputs atomically.
 //! * [`controllers`] — the [`Controller`] trait, a random policy and a scripted PD
 //!   controller (the task's ceiling); [`evaluation`] — N seeded episodes of any controller.
 //!
@@ -31,6 +32,7 @@ pub mod controllers;
 pub mod env;
 pub mod error;
 pub mod evaluation;
+pub mod files;
 pub mod graph;
 pub mod limb;
 pub mod obs;

@@ -235,20 +235,20 @@ fn io_err(path: &str, e: impl std::fmt::Display) -> SimError {
 }
 
 impl Recording {
-    /// Writes JSON to `path`, gzipped when the path ends in `.gz`.
+    /// Writes JSON to `path`, gzipped when the path ends in `.gz`, atomically
+    /// ([`crate::files::write_atomic`]: a failed write leaves a file already there intact).
     pub fn save(&self, path: &str) -> SimResult<()> {
         let json = serde_json::to_vec(self).map_err(|e| SimError::Recording(e.to_string()))?;
-        let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
-        let mut w = std::io::BufWriter::new(file);
-        if path.ends_with(".gz") {
-            let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::default());
-            gz.write_all(&json).map_err(|e| io_err(path, e))?;
-            gz.finish().map_err(|e| io_err(path, e))?;
-        } else {
-            w.write_all(&json).map_err(|e| io_err(path, e))?;
-            w.flush().map_err(|e| io_err(path, e))?;
-        }
-        Ok(())
+        crate::files::write_atomic(std::path::Path::new(path), |w| {
+            if path.ends_with(".gz") {
+                let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::default());
+                gz.write_all(&json)?;
+                gz.finish().map(|_| ())
+            } else {
+                w.write_all(&json)
+            }
+        })
+        .map_err(|e| io_err(path, e))
     }
 
     /// Reads a recording written by [`Recording::save`] (gzip detected by its magic bytes)
@@ -264,7 +264,8 @@ impl Recording {
         let mut json = Vec::new();
         let limit = MAX_RECORDING_BYTES + 1;
         let read = if gzipped {
-            flate2::read::GzDecoder::new(reader)
+            // Every member of a multi-member file (`cat a.gz b.gz`), as gzip(1) reads it.
+            flate2::read::MultiGzDecoder::new(reader)
                 .take(limit)
                 .read_to_end(&mut json)
         } else {

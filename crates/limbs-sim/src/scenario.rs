@@ -92,7 +92,12 @@ pub fn names() -> Vec<&'static str> {
 /// Loads a shipped scenario by name, or a TOML file by path (a name ending in `.toml`).
 pub fn load(name: &str) -> SimResult<EnvConfig> {
     if name.ends_with(".toml") {
-        let text = std::fs::read_to_string(name).map_err(|e| SimError::Io {
+        let text = crate::files::read_text_limited(
+            std::path::Path::new(name),
+            crate::files::MAX_CONFIG_BYTES,
+            "scenario files",
+        )
+        .map_err(|e| SimError::Io {
             path: name.to_string(),
             message: e.to_string(),
         })?;

@@ -163,6 +163,10 @@ impl Share<'_> {
     }
 }
 
+/// The most threads a batch steps on (more than any machine this runs on has cores; a
+/// larger number is a typo, refused before any thread is started).
+pub const MAX_THREADS: usize = 256;
+
 impl VecEnv {
     /// Builds `num_envs` arenas seeded by [`env_seed`]; `threads > 1` steps them on a
     /// dedicated pool of that many threads (results are identical for any thread count).
@@ -175,20 +179,31 @@ impl VecEnv {
         if num_envs == 0 {
             return Err(SimError::invalid("num_envs", 0, "an integer >= 1"));
         }
-        if threads == 0 {
-            return Err(SimError::invalid("threads", 0, "an integer >= 1"));
+        if !(1..=MAX_THREADS).contains(&threads) {
+            return Err(SimError::invalid(
+                "threads",
+                threads,
+                &format!("an integer in 1..={MAX_THREADS}"),
+            ));
         }
         let envs = (0..num_envs)
             .map(|k| Env::new(cfg.clone(), env_seed(seed, k)))
             .collect::<SimResult<Vec<_>>>()?;
-        let pool = (threads > 1).then(|| {
-            Arc::new(
+        let pool = match threads {
+            1 => None,
+            t => Some(Arc::new(
                 rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
+                    .num_threads(t)
                     .build()
-                    .expect("thread pool"),
-            )
-        });
+                    .map_err(|e| {
+                        SimError::invalid(
+                            "threads",
+                            t,
+                            &format!("a number of threads the system can start ({e})"),
+                        )
+                    })?,
+            )),
+        };
         let n = cfg.episode.num_limbs;
         let mut v = Self {
             envs,

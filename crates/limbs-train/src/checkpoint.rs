@@ -4,9 +4,13 @@
 //! the fused update hold `optimizer`, the bytes of burn's optimiser record, which still
 //! load) and, in the header metadata under
 //! `limbs`, a JSON document with the config, the resolved scenario, counters, the remaining
-//! state and a SHA-256 of every tensor's bytes (checked on load, so a corrupted file is an
-//! error, not a model). Written to a temporary file and renamed, so a checkpoint on disk is
-//! always whole; a policy or normaliser holding a NaN is never written.
+//! state and a checksum: SHA-256 of the whole file, header included, read with the
+//! checksum's own 64 hex digits as zeros ([`FILE_CHECKSUM`]). It is checked on load, so a
+//! file with any byte changed (a tensor, the limb count, the method, the checksum itself)
+//! is an error, not a model; a checkpoint without a checksum is refused. Checkpoints
+//! written before the whole-file checksum carry [`TENSOR_CHECKSUM`], which covers the
+//! tensors only; they still load. Written to a temporary file and renamed, so a checkpoint
+//! on disk is always whole; a policy or normaliser holding a NaN is never written.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -47,8 +51,9 @@ pub struct CheckpointMeta {
     /// changes. Absent in checkpoints written before it existed.
     #[serde(default)]
     pub scenario: Option<EnvConfig>,
-    /// `sha256:<hex>` of every tensor's name, dtype, shape and bytes in name order (see
-    /// [`tensor_digest`]). Absent in checkpoints written before it existed.
+    /// `sha256-file:<hex>`, SHA-256 of the whole file with these hex digits read as zeros
+    /// ([`FILE_CHECKSUM`]; [`seal`] writes it). Older checkpoints: `sha256:<hex>` of the
+    /// tensors ([`TENSOR_CHECKSUM`], [`tensor_digest`]). A checkpoint without one is refused.
     #[serde(default)]
     pub checksum: Option<String>,
     /// Random streams and episode starts for an exact resume (periodic checkpoints only;
@@ -103,8 +108,134 @@ fn f64_bytes(v: &[f64]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
 
+/// Prefix of the whole-file checksum that every checkpoint is written with: SHA-256 over
+/// the file's bytes with the 64 hex digits after this prefix taken as `0`s.
+pub const FILE_CHECKSUM: &str = "sha256-file:";
+
+/// Prefix of the checksum of checkpoints written before [`FILE_CHECKSUM`]: SHA-256 over
+/// the tensors only ([`tensor_digest`]); their header is not covered.
+pub const TENSOR_CHECKSUM: &str = "sha256:";
+
+/// The checksum a checkpoint is serialised with before [`seal`] fills in its digits.
+pub fn checksum_placeholder() -> String {
+    format!("{FILE_CHECKSUM}{}", "0".repeat(64))
+}
+
+/// The byte range of the 64 hex digits of checksum `stored` in the header of the
+/// safetensors file `bytes`: `stored` must occur exactly once there.
+fn checksum_digits(bytes: &[u8], stored: &str) -> Result<std::ops::Range<usize>, String> {
+    let n = bytes
+        .get(..8)
+        .and_then(|b| <[u8; 8]>::try_from(b).ok())
+        .map(u64::from_le_bytes)
+        .ok_or("shorter than a safetensors header")?;
+    let header = usize::try_from(n)
+        .ok()
+        .and_then(|n| bytes.get(8..8usize.checked_add(n)?))
+        .ok_or("the header length runs past the end of the file")?;
+    let needle = stored.as_bytes();
+    let mut found = header
+        .windows(needle.len().max(1))
+        .enumerate()
+        .filter(|(_, w)| *w == needle)
+        .map(|(k, _)| k);
+    let at = match (found.next(), found.next()) {
+        (Some(at), None) => at,
+        _ => return Err("the checksum does not occur exactly once in the header".into()),
+    };
+    let start = 8 + at + FILE_CHECKSUM.len();
+    Ok(start..start + 64)
+}
+
+/// SHA-256 of `bytes` with `digits` read as ASCII `0`s, as lower-case hex.
+fn file_digest(bytes: &[u8], digits: std::ops::Range<usize>) -> String {
+    let mut h = Sha256::new();
+    h.update(&bytes[..digits.start]);
+    h.update([b'0'; 64]);
+    h.update(&bytes[digits.end..]);
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Fills in the whole-file checksum of a serialised checkpoint whose metadata holds
+/// [`checksum_placeholder`] (as [`save`] serialises it), in place: the file's length and
+/// layout do not change. An error if the placeholder is not in the header exactly once.
+pub fn seal(bytes: &mut [u8]) -> Result<(), String> {
+    let digits = checksum_digits(bytes, &checksum_placeholder())?;
+    let hex = file_digest(bytes, digits.clone());
+    bytes[digits].copy_from_slice(hex.as_bytes());
+    Ok(())
+}
+
+/// A checkpoint's bytes written again with the whole-file checksum: the same tensors and
+/// metadata (the `limbs` document edited only in its `checksum` field), so that its header
+/// is covered too. The input must load as it is (its own checksum, of either kind, holds).
+/// For checkpoints written before [`FILE_CHECKSUM`]; one that has it comes back sealed anew.
+pub fn reseal(bytes: &[u8], path: &Path) -> Result<Vec<u8>, TrainError> {
+    let err = |m: String| TrainError::Checkpoint {
+        path: path.display().to_string(),
+        message: m,
+    };
+    from_bytes(bytes, path, &limbs_policy::cpu())?;
+    let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| err(e.to_string()))?;
+    let mut info = header.metadata().clone().unwrap_or_default();
+    let meta = info
+        .get_mut("limbs")
+        .ok_or_else(|| err("no `limbs` metadata".into()))?;
+    let mut doc: serde_json::Value = serde_json::from_str(meta).map_err(|e| err(e.to_string()))?;
+    doc["checksum"] = serde_json::Value::from(checksum_placeholder());
+    *meta = doc.to_string();
+    let st = SafeTensors::deserialize(bytes).map_err(|e| err(e.to_string()))?;
+    let mut sealed =
+        safetensors::serialize(st.tensors(), Some(info)).map_err(|e| err(e.to_string()))?;
+    seal(&mut sealed).map_err(err)?;
+    Ok(sealed)
+}
+
+/// Checks the stored checksum of a checkpoint's bytes; the error says what is wrong.
+fn verify_checksum(bytes: &[u8], stored: Option<&str>) -> Result<(), String> {
+    let Some(stored) = stored else {
+        return Err(
+            "no checksum in its header: a checkpoint without one cannot be told from a damaged one"
+                .into(),
+        );
+    };
+    if let Some(hex) = stored.strip_prefix(FILE_CHECKSUM) {
+        if hex.len() != 64
+            || !hex
+                .bytes()
+                .all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
+        {
+            return Err(format!(
+                "checksum `{stored}` is not {FILE_CHECKSUM} and 64 hex digits"
+            ));
+        }
+        let digits = checksum_digits(bytes, stored)?;
+        let found = file_digest(bytes, digits);
+        if found != hex {
+            return Err(format!(
+                "checksum mismatch (stored {stored}, the file hashes to {FILE_CHECKSUM}{found}): the file is corrupt or was edited"
+            ));
+        }
+        return Ok(());
+    }
+    if stored.starts_with(TENSOR_CHECKSUM) {
+        let st = SafeTensors::deserialize(bytes).map_err(|e| e.to_string())?;
+        let found = tensor_digest(st.tensors().iter().map(|(n, t)| (n.as_str(), t.clone())));
+        if found != stored {
+            return Err(format!(
+                "checksum mismatch (stored {stored}, the tensors hash to {found}): the file is corrupt"
+            ));
+        }
+        return Ok(());
+    }
+    Err(format!(
+        "checksum `{stored}` is of no known kind (expected {FILE_CHECKSUM}<hex>, or {TENSOR_CHECKSUM}<hex> in older checkpoints)"
+    ))
+}
+
 /// `sha256:<hex>` over the tensors of a safetensors file, in name order: each tensor's
-/// name, dtype, shape and data bytes.
+/// name, dtype, shape and data bytes (the checksum of checkpoints written before
+/// [`FILE_CHECKSUM`]).
 pub fn tensor_digest<'a>(tensors: impl IntoIterator<Item = (&'a str, TensorView<'a>)>) -> String {
     let mut all: Vec<(&str, TensorView)> = tensors.into_iter().collect();
     all.sort_by(|a, b| a.0.cmp(b.0));
@@ -216,26 +347,19 @@ pub fn save(
             )
         })
         .collect();
-    meta.checksum = Some(tensor_digest(
-        views.iter().map(|(n, v)| (n.as_str(), v.clone())),
-    ));
+    meta.checksum = Some(checksum_placeholder());
     let mut info = HashMap::new();
     info.insert(
         "limbs".to_string(),
         serde_json::to_string(&meta).expect("serialisable"),
     );
-    let bytes = safetensors::serialize(views, Some(info)).map_err(|e| TrainError::Checkpoint {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let tmp = path.with_extension("safetensors.tmp");
-    let written = std::fs::write(&tmp, bytes)
-        .map_err(|e| io_err(&tmp, e))
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| io_err(path, e)));
-    if written.is_err() {
-        std::fs::remove_file(&tmp).ok();
-    }
-    written
+    let mut bytes =
+        safetensors::serialize(views, Some(info)).map_err(|e| TrainError::Checkpoint {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+    seal(&mut bytes).map_err(refuse)?;
+    limbs_sim::files::write_bytes_atomic(path, &bytes).map_err(|e| io_err(path, e))
 }
 
 /// Prefix of the RMSProp averages' tensors (`optimizer.square_avg.main.layers.0.weight`).
@@ -367,7 +491,9 @@ fn f32_tensors_under(st: &SafeTensors, prefix: &str) -> Result<Vec<NamedTensor>,
 /// Reads a checkpoint written by [`save`]: checks its checksum (when it has one, as every
 /// checkpoint since it existed does), every tensor's dtype and shape, and the normaliser.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
-    let bytes = std::fs::read(path).map_err(|e| io_err(path, e))?;
+    let bytes =
+        limbs_sim::files::read_limited(path, limbs_sim::files::MAX_CHECKPOINT_BYTES, "checkpoints")
+            .map_err(|e| io_err(path, e))?;
     from_bytes(&bytes, path, device)
 }
 
@@ -390,19 +516,12 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
             meta.format
         )));
     }
+    verify_checksum(bytes, meta.checksum.as_deref()).map_err(&err)?;
     meta.config.validate().map_err(|e| err(e.to_string()))?;
     if let Some(scenario) = &meta.scenario {
         scenario.validate().map_err(|e| err(e.to_string()))?;
     }
     let st = SafeTensors::deserialize(bytes).map_err(|e| err(e.to_string()))?;
-    if let Some(expected) = &meta.checksum {
-        let found = tensor_digest(st.tensors().iter().map(|(n, t)| (n.as_str(), t.clone())));
-        if &found != expected {
-            return Err(err(format!(
-                "checksum mismatch (stored {expected}, the tensors hash to {found}): the file is corrupt"
-            )));
-        }
-    }
     let named = f32_tensors_under(&st, "policy.").map_err(err)?;
     let f64s = |name: &str| read(&st, name, Dtype::F64, f64::from_le_bytes).map_err(err);
     let obs_rms = RunningMeanStd {
@@ -433,7 +552,9 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
             p.layers, p.hidden
         )));
     }
-    let num_limbs = meta.training_scenario()?.episode.num_limbs;
+    let training = meta.training_scenario()?;
+    let num_limbs = training.episode.num_limbs;
+    check_run_state(&meta, &training).map_err(&err)?;
     let mut policy = Policy::new(
         meta.config.method.kind(),
         &meta.config.policy,
@@ -504,6 +625,65 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
         meta,
         resume,
     })
+}
+
+/// Checks that the counters and the state a checkpoint records fit its run: the reward
+/// scaler has one stream per limb of every arena, the update count and the env steps
+/// agree, the resume state has one episode per arena of whole steps. (A header that says
+/// 8 limbs beside state for 6 must be an error before anything is built from it.)
+fn check_run_state(meta: &CheckpointMeta, training: &EnvConfig) -> Result<(), String> {
+    let cfg = &meta.config;
+    let n = training.episode.num_limbs;
+    let envs = cfg.env.num_envs;
+    let rows = envs * n;
+    let rs = &meta.reward_scaler;
+    if rs.ret.len() != rows {
+        return Err(format!(
+            "the reward scaler holds {} return streams; {envs} arenas of {n} limbs have {rows}",
+            rs.ret.len()
+        ));
+    }
+    if rs.ret.iter().any(|r| !r.is_finite())
+        || !(rs.gamma.is_finite() && (0.0..=1.0).contains(&rs.gamma))
+    {
+        return Err(
+            "the reward scaler's returns or discount are not finite (discount in [0, 1])".into(),
+        );
+    }
+    rs.rms.check(1).map_err(|e| format!("reward scaler: {e}"))?;
+    let per_update = (cfg.ppo.steps_per_update / envs) * envs;
+    if meta.update.checked_mul(per_update) != Some(meta.global_step) {
+        return Err(format!(
+            "update {} and global_step {} disagree (each update is {per_update} env steps)",
+            meta.update, meta.global_step
+        ));
+    }
+    if !(meta.elapsed_s.is_finite() && meta.elapsed_s >= 0.0) {
+        return Err(format!(
+            "elapsed_s = {}; expected a finite number >= 0",
+            meta.elapsed_s
+        ));
+    }
+    if let Some(r) = &meta.resume {
+        if r.episode_starts.len() != envs || r.episode_actions.len() != envs {
+            return Err(format!(
+                "resume state for {} arenas ({} action counts); the run has {envs}",
+                r.episode_starts.len(),
+                r.episode_actions.len()
+            ));
+        }
+        let max = training.episode.max_steps;
+        if let Some(&a) = r
+            .episode_actions
+            .iter()
+            .find(|&&a| a % n != 0 || a / n > max)
+        {
+            return Err(format!(
+                "resume state holds an episode of {a} limb actions; episodes of {n} limbs hold a multiple of {n}, fewer than {max} steps"
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Loads a model for evaluation: a run folder (its `final.safetensors`, else its latest

@@ -52,13 +52,14 @@ pub struct PpoConfig {
     pub clip: f64,
     /// Clip the value update around the old value by `clip` too. Default true.
     pub clip_value: bool,
-    /// Optimisation epochs per update. Default 4.
+    /// Optimisation epochs per update. Default 4. Valid: 1..=1000.
     pub epochs: usize,
     /// Minibatches per epoch. Default 32.
     pub minibatches: usize,
     /// Gradient norm limit (per parameter tensor, burn's `GradientClipping::Norm`). Default 0.5.
     pub max_grad_norm: f32,
-    /// Env steps (summed over environments) per update. Default 2048 (the paper).
+    /// Env steps (summed over environments) per update. Default 2048 (the paper). Valid:
+    /// 1..=2^20 ([`MAX_STEPS_PER_UPDATE`]).
     pub steps_per_update: usize,
     /// Advantage formation. Default `per_limb`.
     pub advantages: AdvantageMode,
@@ -117,9 +118,9 @@ pub struct EnvSection {
     /// `KEY=VALUE` overrides of the scenario (e.g. `world.friction=0.8`); the body
     /// (`episode.morphology`) comes with the method and cannot be set here.
     pub overrides: Vec<String>,
-    /// Arenas stepped together. Default 16.
+    /// Arenas stepped together. Default 16. Valid: 1..=4096, at most `ppo.steps_per_update`.
     pub num_envs: usize,
-    /// Threads stepping them (1 or 2 on this machine). Default 1.
+    /// Threads stepping them (and sharding the update). Default 1. Valid: 1..=256.
     pub threads: usize,
 }
 
@@ -140,9 +141,10 @@ impl Default for EnvSection {
 pub struct EvalSection {
     /// Evaluate every this many updates (0: only at the end). Default 10.
     pub every_updates: usize,
-    /// Episodes per evaluation. Default 8.
+    /// Episodes per evaluation. Default 8. Valid: 1..=10,000 (stepped together).
     pub episodes: usize,
-    /// Steps per evaluation episode (the paper's test length). Default 1200.
+    /// Steps per evaluation episode (the paper's test length). Default 1200. Valid:
+    /// 1..=36,000,000 (`limbs_sim::config::MAX_EPISODE_STEPS`).
     pub steps: usize,
     /// Act with the mean torque and thresholded link decisions. Default false: sample, as
     /// during training.
@@ -319,6 +321,16 @@ fn check(
     }
 }
 
+/// The most env steps one update may collect (`ppo.steps_per_update`): the rollout is held
+/// in memory, about 2 KB per env step with six limbs (the paper collects 2,048).
+pub const MAX_STEPS_PER_UPDATE: usize = 1 << 20;
+
+/// The most arenas a run steps together (`env.num_envs`).
+pub const MAX_ENVS: usize = 4096;
+
+/// The most optimisation epochs per update (`ppo.epochs`).
+pub const MAX_EPOCHS: usize = 1000;
+
 impl TrainConfig {
     /// Checks every field; the error names the field and its valid range.
     pub fn validate(&self) -> Result<(), TrainError> {
@@ -379,13 +391,24 @@ impl TrainConfig {
             self.policy.init_log_std,
             &format!("at most ppo.max_log_std = {m}"),
         )?;
-        check(p.epochs >= 1, "ppo.epochs", p.epochs, "an integer >= 1")?;
+        check(
+            (1..=MAX_EPOCHS).contains(&p.epochs),
+            "ppo.epochs",
+            p.epochs,
+            &format!("an integer in 1..={MAX_EPOCHS}"),
+        )?;
+        check(
+            (1..=MAX_STEPS_PER_UPDATE).contains(&p.steps_per_update),
+            "ppo.steps_per_update",
+            p.steps_per_update,
+            &format!("an integer in 1..={MAX_STEPS_PER_UPDATE} (a rollout is held in memory)"),
+        )?;
         let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
         check(
-            self.env.num_envs >= 1 && steps_per_env >= 1,
+            (1..=MAX_ENVS).contains(&self.env.num_envs) && steps_per_env >= 1,
             "env.num_envs",
             self.env.num_envs,
-            "an integer in 1..=ppo.steps_per_update",
+            &format!("an integer in 1..={MAX_ENVS}, at most ppo.steps_per_update"),
         )?;
         check(
             (1..=steps_per_env * self.env.num_envs).contains(&p.minibatches),
@@ -400,10 +423,10 @@ impl TrainConfig {
             "a number > 0",
         )?;
         check(
-            self.env.threads >= 1,
+            (1..=limbs_sim::vec_env::MAX_THREADS).contains(&self.env.threads),
             "env.threads",
             self.env.threads,
-            "an integer >= 1",
+            &format!("an integer in 1..={}", limbs_sim::vec_env::MAX_THREADS),
         )?;
         check(
             self.total_steps >= p.steps_per_update,
@@ -411,17 +434,19 @@ impl TrainConfig {
             self.total_steps,
             "at least ppo.steps_per_update",
         )?;
+        let max_episodes = limbs_sim::evaluation::MAX_EVAL_EPISODES;
         check(
-            self.eval.episodes >= 1,
+            (1..=max_episodes).contains(&self.eval.episodes),
             "eval.episodes",
             self.eval.episodes,
-            "an integer >= 1",
+            &format!("an integer in 1..={max_episodes}"),
         )?;
+        let max_steps = limbs_sim::config::MAX_EPISODE_STEPS;
         check(
-            self.eval.steps >= 1,
+            (1..=max_steps).contains(&self.eval.steps),
             "eval.steps",
             self.eval.steps,
-            "an integer >= 1",
+            &format!("an integer in 1..={max_steps} (steps per evaluation episode)"),
         )?;
         self.policy.validate().map_err(TrainError::from)?;
         Ok(())
@@ -448,14 +473,15 @@ impl TrainConfig {
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, TrainError> {
         let mut doc = toml::Value::try_from(self).expect("serialisable");
         for item in overrides {
-            let (key, raw) = item.split_once('=').ok_or_else(|| TrainError::Override {
-                key: item.clone(),
-                message: "expected KEY=VALUE".into(),
-            })?;
-            let value = limbs_sim::config::parse_toml_literal(raw.trim());
-            limbs_sim::config::set_dotted(&mut doc, key.trim(), value).map_err(|message| {
+            let (key, value) = limbs_sim::config::parse_override(item).map_err(|message| {
                 TrainError::Override {
-                    key: key.trim().into(),
+                    key: item.clone(),
+                    message,
+                }
+            })?;
+            limbs_sim::config::set_dotted(&mut doc, key, value).map_err(|message| {
+                TrainError::Override {
+                    key: key.into(),
                     message,
                 }
             })?;
@@ -513,5 +539,33 @@ impl TrainConfig {
     /// The resolved config as TOML.
     pub fn to_toml_string(&self) -> String {
         toml::to_string_pretty(self).expect("serialisable")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Values whose work would come after a run folder is claimed (an update's rollout, the
+    /// evaluations, the threads) are refused by the config itself, naming the field.
+    #[test]
+    fn sizes_a_run_uses_later_are_bounded_with_the_config() {
+        for (set, field) in [
+            ("ppo.steps_per_update=2000000", "ppo.steps_per_update"),
+            ("env.num_envs=5000", "env.num_envs"),
+            ("env.threads=2000", "env.threads"),
+            ("ppo.epochs=100000", "ppo.epochs"),
+            ("eval.episodes=1000000000", "eval.episodes"),
+            ("eval.steps=36000001", "eval.steps"),
+        ] {
+            let e = TrainConfig::default()
+                .with_overrides(&[set.to_string(), "total_steps=100000000".into()])
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(field) && e.contains("1..="), "{set}: {e}");
+        }
+        TrainConfig::default()
+            .with_overrides(&["eval.steps=36000000".into(), "env.threads=256".into()])
+            .unwrap();
     }
 }

@@ -101,6 +101,18 @@ pub enum TrainError {
     },
 }
 
+/// The text of a run's small file (`config.toml`, `command.txt`, a training config), read
+/// within [`limbs_sim::files::MAX_CONFIG_BYTES`].
+pub(crate) fn read_config_text(path: &std::path::Path) -> std::io::Result<String> {
+    limbs_sim::files::read_text_limited(path, limbs_sim::files::MAX_CONFIG_BYTES, "configs")
+}
+
+/// The text of a log (`metrics.jsonl`, `eval.jsonl`, their CSVs), read within
+/// [`limbs_sim::files::MAX_LOG_BYTES`].
+pub(crate) fn read_log_text(path: &std::path::Path) -> std::io::Result<String> {
+    limbs_sim::files::read_text_limited(path, limbs_sim::files::MAX_LOG_BYTES, "logs")
+}
+
 /// Wraps an I/O error with its path.
 pub(crate) fn io_err(path: impl AsRef<std::path::Path>, e: impl std::fmt::Display) -> TrainError {
     TrainError::Io {

@@ -156,18 +156,123 @@ fn csv_cell(v: &serde_json::Value) -> String {
     }
 }
 
-/// Reads a `.jsonl` log of rows of type `T`.
+/// The largest magnitude a logged evaluation value may have: scores are limb lengths or
+/// metres, sizes are limb counts, so anything beyond is a damaged log.
+pub const MAX_LOGGED_VALUE: f64 = 1e9;
+
+/// The largest env-step count a log row may record (10^15: a million years of steps at
+/// today's speed; a figure's axis is drawn in f64).
+pub const MAX_LOGGED_STEP: usize = 1_000_000_000_000_000;
+
+/// An error unless `step` is in `1..=`[`MAX_LOGGED_STEP`].
+fn check_step(step: usize) -> Result<(), String> {
+    if (1..=MAX_LOGGED_STEP).contains(&step) {
+        Ok(())
+    } else {
+        Err(format!(
+            "`global_step` = {step}; expected an integer in 1..={MAX_LOGGED_STEP}"
+        ))
+    }
+}
+
+impl UpdateRow {
+    /// Checks the values that figures draw: the step count ([`MAX_LOGGED_STEP`]), the
+    /// episodes' scores (finite, within ±[`MAX_LOGGED_VALUE`], when present) and the
+    /// morphology distribution (fractions in [0, 1] summing to at most 1). The losses are
+    /// not checked: a log of a run that diverged still reads. The error names the field.
+    pub fn check(&self) -> Result<(), String> {
+        check_step(self.global_step)?;
+        for (field, v) in [
+            ("episodic_score", self.episodic_score),
+            ("episodic_normalized_score", self.episodic_normalized_score),
+            ("episodic_length", self.episodic_length),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && v.abs() <= MAX_LOGGED_VALUE)) {
+                return Err(format!(
+                    "`{field}` = {v}; expected a finite number within ±{MAX_LOGGED_VALUE:e}"
+                ));
+            }
+        }
+        let fractions = &self.limbs_by_assembly_size;
+        if let Some(f) = fractions.iter().find(|f| !(0.0..=1.0).contains(*f)) {
+            return Err(format!(
+                "`limbs_by_assembly_size` holds {f}; expected fractions in [0, 1]"
+            ));
+        }
+        let total: f64 = fractions.iter().sum();
+        if total > 1.0 + 1e-6 {
+            return Err(format!(
+                "`limbs_by_assembly_size` sums to {total}; fractions of the limbs sum to at most 1"
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl EvalRow {
+    /// Checks that every value is one an evaluation can produce: finite and within
+    /// ±[`MAX_LOGGED_VALUE`], standard deviations and the assembly size not negative. The
+    /// error names the field.
+    pub fn check(&self) -> Result<(), String> {
+        check_step(self.global_step)?;
+        for (field, v, min) in [
+            ("score_mean", self.score_mean, -MAX_LOGGED_VALUE),
+            ("score_std", self.score_std, 0.0),
+            ("normalized_mean", self.normalized_mean, -MAX_LOGGED_VALUE),
+            ("normalized_std", self.normalized_std, 0.0),
+            ("mean_assembly_size", self.mean_assembly_size, 0.0),
+        ] {
+            if !(v.is_finite() && (min..=MAX_LOGGED_VALUE).contains(&v)) {
+                return Err(format!(
+                    "`{field}` = {v}; expected a finite number in [{min:e}, {MAX_LOGGED_VALUE:e}]"
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads a `.jsonl` log of rows of type `T`; a line that does not parse is an error naming
+/// the file and the line.
 pub fn read_jsonl<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Vec<T>, TrainError> {
-    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let text = crate::read_log_text(path).map_err(|e| io_err(path, e))?;
     text.lines()
-        .filter(|l| !l.trim().is_empty())
-        .map(|l| {
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .map(|(k, l)| {
             serde_json::from_str(l).map_err(|e| TrainError::Parse {
-                source_name: path.display().to_string(),
+                source_name: format!("{}, line {}", path.display(), k + 1),
                 message: e.to_string(),
             })
         })
         .collect()
+}
+
+/// Reads an evaluation log (`eval.jsonl`) and checks every row ([`EvalRow::check`]); an
+/// error names the file, the row and the field.
+pub fn read_eval_log(path: &Path) -> Result<Vec<EvalRow>, TrainError> {
+    read_checked(path, EvalRow::check)
+}
+
+/// Reads an update log (`metrics.jsonl`) and checks every row ([`UpdateRow::check`]); an
+/// error names the file, the row and the field.
+pub fn read_update_log(path: &Path) -> Result<Vec<UpdateRow>, TrainError> {
+    read_checked(path, UpdateRow::check)
+}
+
+/// [`read_jsonl`], then `check` on every row.
+fn read_checked<T: for<'de> Deserialize<'de>>(
+    path: &Path,
+    check: fn(&T) -> Result<(), String>,
+) -> Result<Vec<T>, TrainError> {
+    let rows: Vec<T> = read_jsonl(path)?;
+    for (k, r) in rows.iter().enumerate() {
+        check(r).map_err(|message| TrainError::Parse {
+            source_name: format!("{}, row {}", path.display(), k + 1),
+            message,
+        })?;
+    }
+    Ok(rows)
 }
 
 /// Drops the rows of `<stem>.jsonl` and `<stem>.csv` in `dir` whose `global_step` exceeds
@@ -175,7 +280,7 @@ pub fn read_jsonl<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Vec<T>, T
 pub fn truncate_after(dir: &Path, stem: &str, global_step: usize) -> Result<(), TrainError> {
     let jsonl = dir.join(format!("{stem}.jsonl"));
     if jsonl.exists() {
-        let text = std::fs::read_to_string(&jsonl).map_err(|e| io_err(&jsonl, e))?;
+        let text = crate::read_log_text(&jsonl).map_err(|e| io_err(&jsonl, e))?;
         let kept: String = text
             .lines()
             .filter(|l| {
@@ -186,11 +291,12 @@ pub fn truncate_after(dir: &Path, stem: &str, global_step: usize) -> Result<(), 
             })
             .map(|l| format!("{l}\n"))
             .collect();
-        std::fs::write(&jsonl, kept).map_err(|e| io_err(&jsonl, e))?;
+        limbs_sim::files::write_bytes_atomic(&jsonl, kept.as_bytes())
+            .map_err(|e| io_err(&jsonl, e))?;
     }
     let csv = dir.join(format!("{stem}.csv"));
     if csv.exists() {
-        let text = std::fs::read_to_string(&csv).map_err(|e| io_err(&csv, e))?;
+        let text = crate::read_log_text(&csv).map_err(|e| io_err(&csv, e))?;
         let mut lines = text.lines();
         let mut kept = lines.next().map(|h| format!("{h}\n")).unwrap_or_default();
         for l in lines {
@@ -200,7 +306,7 @@ pub fn truncate_after(dir: &Path, stem: &str, global_step: usize) -> Result<(), 
                 kept.push('\n');
             }
         }
-        std::fs::write(&csv, kept).map_err(|e| io_err(&csv, e))?;
+        limbs_sim::files::write_bytes_atomic(&csv, kept.as_bytes()).map_err(|e| io_err(&csv, e))?;
     }
     Ok(())
 }

@@ -82,8 +82,44 @@ fn contents(dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
     Ok(out)
 }
 
+/// The files a run writes into its folder (besides [`LOCK_FILE`]): what `--overwrite` may
+/// remove. The trainer writes the first nine, `limbs train` draws the curves.
+pub const RUN_FILES: &[&str] = &[
+    "config.toml",
+    "command.txt",
+    "metrics.csv",
+    "metrics.jsonl",
+    "eval.csv",
+    "eval.jsonl",
+    "checkpoint.safetensors",
+    "final.safetensors",
+    "best.safetensors",
+    "curves.png",
+    "curves.svg",
+];
+
+/// Whether `path` is a plain file a run writes: one of [`RUN_FILES`], or the temporary
+/// file of one that a killed write left ([`limbs_sim::files::temporary_path`], or the
+/// `<name>.tmp` of checkpoints written before it).
+pub fn is_run_file(path: &Path) -> bool {
+    let plain = std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file());
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
+        return false;
+    };
+    let temporary_of = |f: &str| {
+        name == format!("{f}.tmp")
+            || name
+                .strip_prefix(".tmp-")
+                .and_then(|rest| rest.split_once('-'))
+                .is_some_and(|(pid, rest)| pid.bytes().all(|b| b.is_ascii_digit()) && rest == f)
+    };
+    plain && RUN_FILES.iter().any(|f| name == *f || temporary_of(f))
+}
+
 /// Locks `dir` for a fresh run. A folder already holding anything is refused, unless
-/// `overwrite`, which empties it first (under the lock).
+/// `overwrite`, which removes the run's files first (under the lock); a folder holding
+/// anything else (a file no run writes, a sub-folder, a link) is refused even then, naming
+/// it, so that `--overwrite` never deletes what is not a run's.
 pub fn claim_fresh(dir: &Path, overwrite: bool) -> Result<RunLock, TrainError> {
     let lock = lock(dir)?;
     let held = contents(dir)?;
@@ -106,13 +142,24 @@ pub fn claim_fresh(dir: &Path, overwrite: bool) -> Result<RunLock, TrainError> {
             ),
         ));
     }
+    let foreign: Vec<String> = held
+        .iter()
+        .filter(|p| !is_run_file(p))
+        .map(|p| p.display().to_string())
+        .collect();
+    if !foreign.is_empty() {
+        return Err(folder_err(
+            dir,
+            format!(
+                "holds what no run writes ({}{}); --overwrite replaces only a run's own files ({}): move the rest away, or train into another folder",
+                foreign.iter().take(4).cloned().collect::<Vec<_>>().join(", "),
+                if foreign.len() > 4 { ", ..." } else { "" },
+                RUN_FILES.join(", ")
+            ),
+        ));
+    }
     for p in held {
-        let removed = if p.is_dir() {
-            std::fs::remove_dir_all(&p)
-        } else {
-            std::fs::remove_file(&p)
-        };
-        removed.map_err(|e| io_err(&p, e))?;
+        std::fs::remove_file(&p).map_err(|e| io_err(&p, e))?;
     }
     Ok(lock)
 }
@@ -163,11 +210,14 @@ pub fn config_differences(a: &TrainConfig, b: &TrainConfig) -> Vec<String> {
 /// run resumes as it was started); rewrites it when it is missing.
 pub fn check_resumed_config(dir: &Path, checkpoint: &TrainConfig) -> Result<(), TrainError> {
     let path = dir.join("config.toml");
-    let text = match std::fs::read_to_string(&path) {
+    let text = match crate::read_config_text(&path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return std::fs::write(&path, checkpoint.to_toml_string())
-                .map_err(|e| io_err(&path, e));
+            return limbs_sim::files::write_bytes_atomic(
+                &path,
+                checkpoint.to_toml_string().as_bytes(),
+            )
+            .map_err(|e| io_err(&path, e));
         }
         Err(e) => return Err(io_err(&path, e)),
     };
@@ -223,7 +273,7 @@ mod tests {
         // Only the lock file: still empty.
         drop(claim_fresh(&d, false).unwrap());
         std::fs::write(d.join("metrics.csv"), "x").unwrap();
-        std::fs::create_dir_all(d.join("plots")).unwrap();
+        std::fs::write(d.join(".tmp-123-final.safetensors"), "x").unwrap();
         let e = claim_fresh(&d, false).unwrap_err().to_string();
         assert!(
             e.contains("already holds a run")
@@ -233,8 +283,37 @@ mod tests {
         );
         assert!(d.join("metrics.csv").exists());
         drop(claim_fresh(&d, true).unwrap());
-        assert!(!d.join("metrics.csv").exists() && !d.join("plots").exists());
+        assert!(!d.join("metrics.csv").exists() && !d.join(".tmp-123-final.safetensors").exists());
         std::fs::remove_dir_all(&d).ok();
+    }
+
+    #[test]
+    fn overwriting_refuses_a_folder_holding_what_no_run_writes() {
+        for foreign in [
+            "notes.txt",
+            "plots",
+            ".tmp-x-final.safetensors",
+            "metrics.csv.bak",
+        ] {
+            let d = tmp("foreign");
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(d.join("metrics.csv"), "x").unwrap();
+            if foreign == "plots" {
+                std::fs::create_dir_all(d.join(foreign)).unwrap();
+            } else {
+                std::fs::write(d.join(foreign), "mine").unwrap();
+            }
+            let e = claim_fresh(&d, true).unwrap_err().to_string();
+            assert!(
+                e.contains("no run writes") && e.contains(foreign),
+                "{foreign}: {e}"
+            );
+            assert!(
+                d.join(foreign).exists() && d.join("metrics.csv").exists(),
+                "{foreign}: nothing removed"
+            );
+            std::fs::remove_dir_all(&d).ok();
+        }
     }
 
     #[test]

@@ -161,7 +161,7 @@ fn logged_evals(dir: &Path) -> Result<Vec<EvalRow>, TrainError> {
     if !path.exists() {
         return Ok(Vec::new());
     }
-    crate::metrics::read_jsonl::<EvalRow>(&path)
+    crate::metrics::read_eval_log(&path)
 }
 
 /// The last row of the folder's evaluation log, if any.
@@ -285,8 +285,9 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
             )
         }
         Start::Fresh(..) => {
-            std::fs::write(dir.join("config.toml"), cfg.to_toml_string())
-                .map_err(|e| io_err(dir.join("config.toml"), e))?;
+            let path = dir.join("config.toml");
+            limbs_sim::files::write_bytes_atomic(&path, cfg.to_toml_string().as_bytes())
+                .map_err(|e| io_err(&path, e))?;
             let policy = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
             let rows = cfg.env.num_envs * n;
             (
@@ -308,11 +309,12 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
     );
     // A resumed run appends its command to the original one.
     let cmd_path = dir.join("command.txt");
-    let cmd = match (resumed, std::fs::read_to_string(&cmd_path)) {
+    let cmd = match (resumed, crate::read_config_text(&cmd_path)) {
         (true, Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
         _ => cmd,
     };
-    std::fs::write(&cmd_path, &cmd).map_err(|e| io_err(&cmd_path, e))?;
+    limbs_sim::files::write_bytes_atomic(&cmd_path, cmd.as_bytes())
+        .map_err(|e| io_err(&cmd_path, e))?;
     // Streams derived from (seed, update) so that a resumed run is reproducible too.
     let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
     let envs = VecEnv::new(

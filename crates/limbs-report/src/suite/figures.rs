@@ -74,7 +74,8 @@ pub fn assembly_sizes_at_test(out: &Path, cells: &[Cell]) -> Result<usize> {
     if !panels.is_empty() {
         write_line_panels(&out.join("assembly-sizes-test"), &panels, (520, 400))?;
         let path = out.join("assembly-sizes-test.csv");
-        std::fs::write(&path, csv).map_err(|e| io_err(&path, e))?;
+        limbs_sim::files::write_bytes_atomic(&path, csv.as_bytes())
+            .map_err(|e| io_err(&path, e))?;
     }
     Ok(panels.len())
 }
@@ -166,7 +167,8 @@ pub fn limb_sweep(out: &Path, sweep: &[Cell], args: &SuiteSpec) -> Result<()> {
     write_line_panels(&out.join("limb-sweep"), &panels, (520, 400))?;
     for (name, text) in [("limb-sweep.md", md), ("limb-sweep.csv", csv)] {
         let path = out.join(name);
-        std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
+        limbs_sim::files::write_bytes_atomic(&path, text.as_bytes())
+            .map_err(|e| io_err(&path, e))?;
     }
     Ok(())
 }

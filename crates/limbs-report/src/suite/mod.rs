@@ -616,7 +616,7 @@ fn write_table(
             md.push('\n');
         }
     }
-    std::fs::write(path, md).map_err(|e| io_err(path, e))?;
+    limbs_sim::files::write_bytes_atomic(path, md.as_bytes()).map_err(|e| io_err(path, e))?;
     Ok(rows_csv)
 }
 
@@ -638,21 +638,46 @@ pub struct Written {
     pub limb_sweep: bool,
 }
 
+impl SuiteSpec {
+    /// Checks the numeric options against their ranges (episodes and steps as
+    /// [`limbs_sim::EvalSpec::validate`], jobs 1..=256, the limb sweep 0..=256); the error
+    /// names the option.
+    pub fn validate(&self) -> Result<()> {
+        validate_numbers(self)
+    }
+}
+
 /// Checks the options and that `out` can be written, before any evaluation runs.
 fn check(args: &SuiteSpec) -> Result<()> {
-    for (field, v) in [
-        ("episodes", args.episodes),
-        ("steps", args.steps),
-        ("jobs", args.jobs),
+    validate_numbers(args)?;
+    check_overrides_and_output(args)
+}
+
+/// [`SuiteSpec::validate`].
+fn validate_numbers(args: &SuiteSpec) -> Result<()> {
+    let spec = limbs_sim::EvalSpec {
+        episodes: args.episodes,
+        steps: args.steps,
+        seed: args.seed,
+    };
+    spec.validate()?;
+    for (field, v, range) in [
+        ("jobs", args.jobs, 1..=limbs_sim::vec_env::MAX_THREADS),
+        ("limb_sweep", args.limb_sweep, 0..=256),
     ] {
-        if v == 0 {
+        if !range.contains(&v) {
             return Err(ReportError::InvalidOption {
                 field: field.into(),
-                value: "0".into(),
-                expected: "an integer >= 1".into(),
+                value: v.to_string(),
+                expected: format!("an integer in {}..={}", range.start(), range.end()),
             });
         }
     }
+    Ok(())
+}
+
+/// The `--set` overrides apply to every table scenario, and `out` can be written.
+fn check_overrides_and_output(args: &SuiteSpec) -> Result<()> {
     // Overrides that do not apply to a table's scenario fail now, naming the option (each
     // distinct scenario loaded once, none without overrides).
     if !args.overrides.is_empty() {
@@ -882,7 +907,8 @@ pub fn write_cells(dir: &Path, results: &SuiteResults, args: &SuiteSpec) -> Resu
             cell: (*c).clone(),
         };
         let text = serde_json::to_string_pretty(&file).expect("serialisable");
-        std::fs::write(&path, text).map_err(|e| io_err(&path, e))?;
+        limbs_sim::files::write_bytes_atomic(&path, text.as_bytes())
+            .map_err(|e| io_err(&path, e))?;
     }
     Ok(cells.len())
 }
@@ -898,7 +924,12 @@ pub fn read_cells(dir: &Path, plan: &SuitePlan, args: &SuiteSpec) -> Result<Suit
     for (key, _) in &plan.jobs {
         let key = key_string(key);
         let path = dir.join(cell_file(&key));
-        let text = std::fs::read_to_string(&path).map_err(|e| {
+        let text = limbs_sim::files::read_text_limited(
+            &path,
+            limbs_sim::files::MAX_LOG_BYTES,
+            "suite cell files",
+        )
+        .map_err(|e| {
             io_err(
                 &path,
                 format!("{e} (the cell of pair {key}: was it evaluated into this folder?)"),
@@ -1010,7 +1041,7 @@ pub fn write_all(args: &SuiteSpec, results: &SuiteResults) -> Result<Written> {
     }
     let write = |name: &str, text: String| -> Result<()> {
         let path = out.join(name);
-        std::fs::write(&path, text).map_err(|e| io_err(&path, e))
+        limbs_sim::files::write_bytes_atomic(&path, text.as_bytes()).map_err(|e| io_err(&path, e))
     };
     write("tables.csv", tables_csv)?;
     let mut csv = String::from("task,method,seed,scenario,normalized_mean,normalized_std,raw_mean,raw_std,mean_assembly_size,note\n");

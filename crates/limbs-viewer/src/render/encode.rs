@@ -1,11 +1,11 @@
-//! Writing frames: PNG, GIF (fixed 252-colour palette with ordered dithering, so that the
-//! output is a pure function of the pixels) and MP4 through an `ffmpeg` child process.
+//! Encoding frames: PNG and GIF (fixed 252-colour palette with ordered dithering, so that
+//! the output is a pure function of the pixels) into memory, for the caller to write
+//! atomically, and MP4 through an `ffmpeg` child process writing the path it is given.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::process::{Child, Command, Stdio};
 
-use crate::error::{io_err, ViewerError, ViewerResult};
+use crate::error::{ViewerError, ViewerResult};
 
 fn enc_err(format: &'static str, e: impl std::fmt::Display) -> ViewerError {
     ViewerError::Encode {
@@ -14,16 +14,17 @@ fn enc_err(format: &'static str, e: impl std::fmt::Display) -> ViewerError {
     }
 }
 
-/// Writes one RGB frame as an 8-bit PNG.
-pub fn write_png(path: &str, width: usize, height: usize, px: &[[u8; 3]]) -> ViewerResult<()> {
-    let file = File::create(path).map_err(|e| io_err(path, e))?;
-    let mut enc = png::Encoder::new(BufWriter::new(file), width as u32, height as u32);
+/// One RGB frame as the bytes of an 8-bit PNG.
+pub fn png_bytes(width: usize, height: usize, px: &[[u8; 3]]) -> ViewerResult<Vec<u8>> {
+    let mut bytes = Vec::new();
+    let mut enc = png::Encoder::new(&mut bytes, width as u32, height as u32);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
     let mut w = enc.write_header().map_err(|e| enc_err("png", e))?;
     w.write_image_data(px.as_flattened())
         .map_err(|e| enc_err("png", e))?;
-    w.finish().map_err(|e| enc_err("png", e))
+    w.finish().map_err(|e| enc_err("png", e))?;
+    Ok(bytes)
 }
 
 /// Levels per channel of the GIF palette (6 × 7 × 6 = 252 colours).
@@ -64,25 +65,19 @@ fn quantize(width: usize, px: &[[u8; 3]]) -> Vec<u8> {
         .collect()
 }
 
-/// An animated, looping GIF being written frame by frame.
+/// An animated, looping GIF being encoded frame by frame, in memory.
 pub struct GifWriter {
-    enc: gif::Encoder<BufWriter<File>>,
+    enc: gif::Encoder<Vec<u8>>,
     width: usize,
     height: usize,
     delay_cs: u16,
 }
 
 impl GifWriter {
-    /// Creates `path`; each frame shows for `delay_cs` hundredths of a second.
-    pub fn create(path: &str, width: usize, height: usize, delay_cs: u16) -> ViewerResult<Self> {
-        let file = File::create(path).map_err(|e| io_err(path, e))?;
-        let mut enc = gif::Encoder::new(
-            BufWriter::new(file),
-            width as u16,
-            height as u16,
-            &palette(),
-        )
-        .map_err(|e| enc_err("gif", e))?;
+    /// Starts a GIF in which each frame shows for `delay_cs` hundredths of a second.
+    pub fn new(width: usize, height: usize, delay_cs: u16) -> ViewerResult<Self> {
+        let mut enc = gif::Encoder::new(Vec::new(), width as u16, height as u16, &palette())
+            .map_err(|e| enc_err("gif", e))?;
         enc.set_repeat(gif::Repeat::Infinite)
             .map_err(|e| enc_err("gif", e))?;
         Ok(Self {
@@ -105,10 +100,9 @@ impl GifWriter {
         self.enc.write_frame(&f).map_err(|e| enc_err("gif", e))
     }
 
-    /// Flushes the file.
-    pub fn finish(self) -> ViewerResult<()> {
-        let mut w = self.enc.into_inner().map_err(|e| enc_err("gif", e))?;
-        w.flush().map_err(|e| enc_err("gif", e))
+    /// The whole file's bytes.
+    pub fn finish(self) -> ViewerResult<Vec<u8>> {
+        self.enc.into_inner().map_err(|e| enc_err("gif", e))
     }
 }
 

@@ -12,7 +12,7 @@ mod scene;
 pub use camera::{Camera, View};
 pub use raster::Framebuffer;
 
-use crate::error::{ViewerError, ViewerResult};
+use crate::error::{io_err, ViewerError, ViewerResult};
 use crate::replay::ReplayData;
 use math::{add, V3};
 
@@ -250,31 +250,48 @@ impl<'a> Renderer<'a> {
 
 /// Renders `data` to `out`: `.png` (the frame `opts.start`), `.gif` (animated, looping) or
 /// `.mp4` (H.264 through `ffmpeg`, which must be on the PATH). Returns the frames written.
+/// The file appears whole or not at all: it is written beside `out` under a temporary name
+/// and renamed over it at the end, so a failed render (a full disk, ffmpeg failing) leaves a
+/// file already at `out` as it was.
 pub fn render_episode(data: &ReplayData, opts: RenderOptions, out: &str) -> ViewerResult<usize> {
     let mut r = Renderer::new(data, opts)?;
     let lower = out.to_ascii_lowercase();
+    let out_path = std::path::Path::new(out);
+    let write = |bytes: &[u8]| {
+        limbs_sim::files::write_bytes_atomic(out_path, bytes).map_err(|e| io_err(out, e))
+    };
     if lower.ends_with(".png") {
         let px = r.frame(opts.start);
-        encode::write_png(out, opts.width, opts.height, &px)?;
+        write(&encode::png_bytes(opts.width, opts.height, &px)?)?;
         Ok(1)
     } else if lower.ends_with(".gif") {
         let delay_cs = ((data.dt * opts.every as f32) * 100.0).round().max(2.0) as u16;
         let frames: Vec<usize> = r.frame_indices().collect();
-        let mut gif = encode::GifWriter::create(out, opts.width, opts.height, delay_cs)?;
+        let mut gif = encode::GifWriter::new(opts.width, opts.height, delay_cs)?;
         for &k in &frames {
             gif.frame(&r.frame(k))?;
         }
-        gif.finish()?;
+        write(&gif.finish()?)?;
         Ok(frames.len())
     } else if lower.ends_with(".mp4") {
         let fps = 1.0 / (data.dt * opts.every as f32);
         let frames: Vec<usize> = r.frame_indices().collect();
-        let mut mp4 = encode::Mp4Writer::spawn(out, opts.width, opts.height, fps)?;
-        for &k in &frames {
-            mp4.frame(&r.frame(k))?;
+        // ffmpeg writes a temporary file (its name ends in the same `.mp4`), renamed when
+        // ffmpeg has succeeded.
+        let tmp = limbs_sim::files::temporary_path(out_path);
+        let tmp_str = tmp.to_string_lossy().into_owned();
+        let encoded = (|| {
+            let mut mp4 = encode::Mp4Writer::spawn(&tmp_str, opts.width, opts.height, fps)?;
+            for &k in &frames {
+                mp4.frame(&r.frame(k))?;
+            }
+            mp4.finish()?;
+            std::fs::rename(&tmp, out_path).map_err(|e| io_err(out, e))
+        })();
+        if encoded.is_err() {
+            std::fs::remove_file(&tmp).ok();
         }
-        mp4.finish()?;
-        Ok(frames.len())
+        encoded.map(|()| frames.len())
     } else {
         Err(ViewerError::InvalidOption {
             field: "out",
