@@ -57,6 +57,24 @@ class SweepError(ValueError):
     """A sweep file or option that cannot run: the message names the field and what is valid."""
 
 
+#: Sweep files and training configs are read within this many bytes (as the Rust side reads
+#: configs: 16 MiB), so a path to ``/dev/zero`` or a fifo is an error, not a memory blow-up.
+MAX_CONFIG_BYTES = 16 << 20
+
+
+def read_config_text(path: pathlib.Path, what: str) -> str:
+    """The text of a sweep file or config, refused (:class:`SweepError`) past
+    :data:`MAX_CONFIG_BYTES`; a missing file raises :class:`FileNotFoundError`."""
+    with open(path, "rb") as f:
+        data = f.read(MAX_CONFIG_BYTES + 1)
+    if len(data) > MAX_CONFIG_BYTES:
+        raise SweepError(f"{what} `{path}` holds more than {MAX_CONFIG_BYTES} bytes (16 MiB), the limit for configs")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SweepError(f"{what} `{path}` is not UTF-8 text ({e})") from None
+
+
 def limbs_binary(explicit: Optional[str] = None) -> str:
     """The ``limbs`` binary on this node: ``explicit``, else ``$LIMBS_BIN``, else ``limbs`` on
     ``PATH``; an error says how to install it."""
@@ -123,7 +141,7 @@ class Sweep:
     def load(path: str) -> "Sweep":
         file = pathlib.Path(path)
         try:
-            doc = tomllib.loads(file.read_text())
+            doc = tomllib.loads(read_config_text(file, "sweep file"))
         except FileNotFoundError:
             raise SweepError(f"sweep file `{path}` does not exist") from None
         except tomllib.TOMLDecodeError as e:
@@ -190,7 +208,7 @@ class Sweep:
         for (label, variant_set), point, task, method in itertools.product(labelled, points, tasks, methods):
             cfg = configs / task / f"{method}.toml"
             try:
-                text = cfg.read_text()
+                text = read_config_text(cfg, "config")
             except FileNotFoundError:
                 raise SweepError(
                     f"{source}: no config for task `{task}`, method `{method}` ({cfg} does not exist)"

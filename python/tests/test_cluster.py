@@ -151,6 +151,9 @@ def test_bad_sweep_files_name_the_field(tmp_path, root):
     assert "no config for task `standup`, method `nope`" in err({"tasks": ["standup"], "methods": ["nope"]})
     assert "unknown field" in err({"tasks": ["standup"], "methods": ["dgn"], "seeds": [0], "sed": 1})
     assert "env.threads" in err({"tasks": ["standup"], "methods": ["dgn"], "set": ["env.threads=x"]})
+    # An endless sweep file stops at the config limit.
+    with pytest.raises(cluster.SweepError, match="16 MiB"):
+        cluster.Sweep.load("/dev/zero")
     # A grid: every combination a trial, in its own subtree.
     s = cluster.Sweep.from_dict(
         {"configs": str(root / "configs"), "tasks": ["standup"], "methods": ["dgn"], "seeds": [0, 1], "grid": {"ppo.lr": [1e-4, 3e-4]}}

@@ -71,10 +71,19 @@ impl Actor<'_> {
                     format!(", {what} {}", overrides.join(" "))
                 }
             };
+            let start = |o: &String| {
+                o.trim_start().starts_with("episode.start_")
+                    || o.trim_start().starts_with("episode.chain_length")
+            };
             eprintln!(
-                "testing as trained, before --set: the {method} body{}{}{}",
+                "testing as trained, before --set: the {method} body{}{}{}{}",
                 if fixed { " (a fixed chain)" } else { "" },
                 listed("training overrides", &training),
+                if training.iter().any(start) {
+                    ", episodes starting as the scenario's do (the training start curriculum is not tested)"
+                } else {
+                    ""
+                },
                 listed("then its evaluations' overrides", &evaluation),
             );
         }

@@ -9,6 +9,7 @@ use std::sync::OnceLock;
 
 use limbs_fuzz::{apply_text, fuzz, text_edits, Outcome, EXTREMES};
 use limbs_sim::{Env, EnvConfig, LimbAction};
+use limbs_train::run_folder::toml_leaves;
 use limbs_train::TrainConfig;
 use proptest::prelude::*;
 
@@ -68,19 +69,6 @@ fn train_configs() -> &'static [String] {
 fn scenario_keys() -> &'static [String] {
     static S: OnceLock<Vec<String>> = OnceLock::new();
     S.get_or_init(|| {
-        fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
-            match v {
-                toml::Value::Table(t) => t.iter().for_each(|(k, v)| {
-                    let key = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    leaves(&key, v, out)
-                }),
-                _ => out.push(prefix.to_string()),
-            }
-        }
         let mut out = Vec::new();
         for name in [
             "standup",
@@ -92,7 +80,11 @@ fn scenario_keys() -> &'static [String] {
             "locomotion-bimodal",
         ] {
             let cfg = limbs_sim::scenario::load(name).unwrap();
-            leaves("", &toml::Value::try_from(&cfg).unwrap(), &mut out);
+            out.extend(
+                toml_leaves(&toml::Value::try_from(&cfg).unwrap())
+                    .into_iter()
+                    .map(|(k, _)| k),
+            );
         }
         out.extend(
             [
@@ -229,23 +221,7 @@ fn train_keys() -> &'static [String] {
     static S: OnceLock<Vec<String>> = OnceLock::new();
     S.get_or_init(|| {
         let doc = toml::Value::try_from(TrainConfig::default()).unwrap();
-        let mut out = Vec::new();
-        let mut stack = vec![(String::new(), &doc)];
-        while let Some((prefix, v)) = stack.pop() {
-            match v {
-                toml::Value::Table(t) => {
-                    for (k, v) in t {
-                        let key = if prefix.is_empty() {
-                            k.clone()
-                        } else {
-                            format!("{prefix}.{k}")
-                        };
-                        stack.push((key, v));
-                    }
-                }
-                _ => out.push(prefix),
-            }
-        }
+        let mut out: Vec<String> = toml_leaves(&doc).into_iter().map(|(k, _)| k).collect();
         out.extend(["ppo", "ppo.", ".lr", "", "ppo.lr.x"].map(String::from));
         out.sort();
         out
@@ -254,26 +230,7 @@ fn train_keys() -> &'static [String] {
 
 /// Every leaf of a TOML document as (dotted key, value).
 fn leaves(v: &toml::Value) -> std::collections::BTreeMap<String, String> {
-    let mut out = std::collections::BTreeMap::new();
-    let mut stack = vec![(String::new(), v)];
-    while let Some((prefix, v)) = stack.pop() {
-        match v {
-            toml::Value::Table(t) => t.iter().for_each(|(k, v)| {
-                stack.push((
-                    if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    },
-                    v,
-                ))
-            }),
-            other => {
-                out.insert(prefix, other.to_string());
-            }
-        }
-    }
-    out
+    toml_leaves(v).into_iter().collect()
 }
 
 /// What stands between a key and its value, or after the value: the separators users type

@@ -76,7 +76,7 @@ pub(crate) fn check_axes(
         let within = |v: f64| v.is_finite() && v.abs() <= MAX_AXIS_BOUND;
         if !(within(r.start) && within(r.end) && r.end > r.start) {
             return Err(ReportError::Plot(format!(
-                "`{caption}`: the {name} axis would run from {} to {}; a figure's values must be finite and within ±{MAX_AXIS_BOUND:e} (is a log damaged?)",
+                "`{caption}`: the {name} axis would run from {:e} to {:e}; a figure's values must be finite and within ±{MAX_AXIS_BOUND:e} (is a log damaged?)",
                 r.start, r.end
             )));
         }

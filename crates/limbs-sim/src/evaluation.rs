@@ -103,6 +103,17 @@ impl EvalResult {
     }
 }
 
+/// The episodes of an evaluation as they start, before any action: `spec.episodes` arenas
+/// of `env_cfg` with episodes of `spec.steps` steps, arena k seeded as
+/// [`crate::vec_env::env_seed`]`(spec.seed, k)`, on one thread. What [`evaluate`] steps
+/// (and what a check of the test protocol's first frames reads).
+pub fn start_episodes(env_cfg: &EnvConfig, spec: EvalSpec) -> SimResult<VecEnv> {
+    spec.validate()?;
+    let mut cfg = env_cfg.clone();
+    cfg.episode.max_steps = spec.steps;
+    VecEnv::new(cfg, spec.episodes, spec.seed, 1)
+}
+
 /// Runs `spec.episodes` episodes of `spec.steps` steps of `env_cfg` with `controller`.
 pub fn evaluate(
     controller: &mut dyn Controller,
@@ -119,7 +130,7 @@ pub fn evaluate(
     cfg.episode.max_steps = steps;
     let n = cfg.episode.num_limbs;
     check_limb_count(controller, n)?;
-    let mut envs = VecEnv::new(cfg.clone(), episodes, seed, 1)?;
+    let mut envs = start_episodes(env_cfg, spec)?;
     controller.reset(seed);
     let mut actions = vec![LimbAction::default(); episodes * n];
     let mut result = EvalResult {

@@ -391,11 +391,12 @@ pub struct Loaded {
 
 impl Loaded {
     /// The scenario `name` (shipped name or TOML path) as this model is tested on: the
-    /// run's own scenario overrides (`env.overrides`), its method's body (the fixed chain of
-    /// `monolithic-fixed` and `dgn-static`), the arena its periodic evaluations used
-    /// (`eval.overrides`: a start curriculum of training, say, is not tested), then `extra`
-    /// (`KEY=VALUE`), which can change any of them. Used by `limbs eval`, `limbs record` and
-    /// the suite alike.
+    /// run's own scenario overrides (`env.overrides`) and its method's body (the fixed chain
+    /// of `monolithic-fixed` and `dgn-static`), with the episode start of the test scenario
+    /// itself ([`test_start`]: a start curriculum of training — episodes that begin as a
+    /// chain, or after steps of the scripted raise — is never tested unless asked), then the
+    /// arena its periodic evaluations used (`eval.overrides`), then `extra` (`KEY=VALUE`),
+    /// which can change any of them. Used by `limbs eval`, `limbs record` and the suite alike.
     pub fn test_scenario(
         &self,
         name: &str,
@@ -404,10 +405,11 @@ impl Loaded {
         let cfg = &self.meta.config;
         // The training scenario itself: as resolved when training began (its file may have
         // moved or changed since).
-        let base = match &self.meta.scenario {
+        let mut base = match &self.meta.scenario {
             Some(s) if name == cfg.env.scenario => s.clone(),
             _ => cfg.scenario_config(name)?,
         };
+        test_start(&mut base, name);
         Ok(base
             .with_overrides(&cfg.eval.overrides)?
             .with_overrides(extra)?)
@@ -428,6 +430,21 @@ impl Loaded {
     pub fn into_agent(self, mode: ActionMode) -> Agent {
         Agent::from_policy(&self.policy, self.obs_rms, mode)
     }
+}
+
+/// Sets the episode start of `env` (a model's arena for scenario `name`) to the test
+/// scenario's own: `episode.start_as_chain`, `episode.chain_length` and
+/// `episode.start_raise_steps` as the scenario file says (the paper's start in every shipped
+/// one: limbs apart, or the fixed chain lying on the ground, no scripted step), whatever the
+/// training overrides made of them. A scenario that no longer loads (a moved file) gets the
+/// paper's start.
+pub fn test_start(env: &mut EnvConfig, name: &str) {
+    let own = limbs_sim::scenario::load(name)
+        .map(|s| s.episode)
+        .unwrap_or_default();
+    env.episode.start_as_chain = own.start_as_chain;
+    env.episode.chain_length = own.chain_length;
+    env.episode.start_raise_steps = own.start_raise_steps;
 }
 
 /// The values of tensor `t` as `T` (read little-endian), after checking its dtype and that

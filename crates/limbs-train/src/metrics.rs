@@ -164,6 +164,15 @@ pub const MAX_LOGGED_VALUE: f64 = 1e9;
 /// today's speed; a figure's axis is drawn in f64).
 pub const MAX_LOGGED_STEP: usize = 1_000_000_000_000_000;
 
+/// A logged number as an error message shows it: plain when short, else in `e` notation.
+fn shown(v: f64) -> String {
+    if v == 0.0 || (1e-3..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// An error unless `step` is in `1..=`[`MAX_LOGGED_STEP`].
 fn check_step(step: usize) -> Result<(), String> {
     if (1..=MAX_LOGGED_STEP).contains(&step) {
@@ -189,14 +198,16 @@ impl UpdateRow {
         ] {
             if let Some(v) = v.filter(|v| !(v.is_finite() && v.abs() <= MAX_LOGGED_VALUE)) {
                 return Err(format!(
-                    "`{field}` = {v}; expected a finite number within ±{MAX_LOGGED_VALUE:e}"
+                    "`{field}` = {}; expected a finite number within ±{MAX_LOGGED_VALUE:e}",
+                    shown(v)
                 ));
             }
         }
         let fractions = &self.limbs_by_assembly_size;
         if let Some(f) = fractions.iter().find(|f| !(0.0..=1.0).contains(*f)) {
             return Err(format!(
-                "`limbs_by_assembly_size` holds {f}; expected fractions in [0, 1]"
+                "`limbs_by_assembly_size` holds {}; expected fractions in [0, 1]",
+                shown(*f)
             ));
         }
         let total: f64 = fractions.iter().sum();
@@ -224,7 +235,9 @@ impl EvalRow {
         ] {
             if !(v.is_finite() && (min..=MAX_LOGGED_VALUE).contains(&v)) {
                 return Err(format!(
-                    "`{field}` = {v}; expected a finite number in [{min:e}, {MAX_LOGGED_VALUE:e}]"
+                    "`{field}` = {}; expected a finite number in [{}, {MAX_LOGGED_VALUE:e}]",
+                    shown(v),
+                    shown(min)
                 ));
             }
         }

@@ -164,7 +164,14 @@ pub fn claim_fresh(dir: &Path, overwrite: bool) -> Result<RunLock, TrainError> {
     Ok(lock)
 }
 
-/// Every leaf of a TOML document as (dotted key, value).
+/// Every leaf of a TOML document as (dotted key, value as TOML), in document order.
+pub fn toml_leaves(v: &toml::Value) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    leaves("", v, &mut out);
+    out
+}
+
+/// [`toml_leaves`] of `v` under `prefix`, appended to `out`.
 fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, String)>) {
     match v {
         toml::Value::Table(t) => {
@@ -184,13 +191,8 @@ fn leaves(prefix: &str, v: &toml::Value, out: &mut Vec<(String, String)>) {
 /// The dotted fields in which `b` differs from `a`, each as `field (a → b)`.
 pub fn config_differences(a: &TrainConfig, b: &TrainConfig) -> Vec<String> {
     let flat = |c: &TrainConfig| {
-        let mut out = Vec::new();
-        leaves(
-            "",
-            &toml::Value::try_from(c).expect("serialisable"),
-            &mut out,
-        );
-        out.into_iter()
+        toml_leaves(&toml::Value::try_from(c).expect("serialisable"))
+            .into_iter()
             .collect::<std::collections::BTreeMap<_, _>>()
     };
     let (fa, fb) = (flat(a), flat(b));

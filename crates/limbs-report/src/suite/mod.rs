@@ -382,12 +382,15 @@ struct Evaluated {
 /// The evaluation and a note (unstable episodes, or why not).
 type PairResult = (Option<Evaluated>, Option<String>);
 
-fn evaluate_pair(
+/// The model of a pair and the arena it is tested in: its test scenario
+/// ([`limbs_train::Loaded::test_scenario`]) with the suite's `--set` and the pair's limb
+/// count on top.
+fn pair_setup(
     model: &Path,
     scenario: &str,
     limbs: Option<usize>,
     args: &SuiteSpec,
-) -> Result<PairResult> {
+) -> Result<(limbs_train::Loaded, limbs_sim::EnvConfig)> {
     let context = || format!("{} on {scenario}", model.display());
     let loaded =
         load_model(&model.join(args.weights.file_name())).map_err(|source| ReportError::Model {
@@ -407,6 +410,26 @@ fn evaluate_pair(
             context: context(),
             source,
         })?;
+    Ok((loaded, cfg))
+}
+
+/// The first frame of every test episode of a pair: the arenas as the suite starts them.
+pub struct PairStart {
+    /// The pair's key ([`SuitePlan::pairs`]).
+    pub key: String,
+    /// The method of its model.
+    pub method: Method,
+    /// The test episodes, before their first action ([`limbs_sim::evaluation::start_episodes`]).
+    pub episodes: limbs_sim::VecEnv,
+}
+
+fn evaluate_pair(
+    model: &Path,
+    scenario: &str,
+    limbs: Option<usize>,
+    args: &SuiteSpec,
+) -> Result<PairResult> {
+    let (loaded, cfg) = pair_setup(model, scenario, limbs, args)?;
     let n = cfg.episode.num_limbs;
     let mode = if args.sampled {
         ActionMode::Sampled
@@ -787,6 +810,27 @@ impl SuitePlan {
             jobs: jobs.into_iter().collect(),
             skipped,
         })
+    }
+
+    /// Calls `visit` with the test episodes of every pair of the plan as the suite starts
+    /// them, before any action: the protocol's first frames, to check (one pair's arenas
+    /// alive at a time).
+    pub fn visit_starts(&self, args: &SuiteSpec, mut visit: impl FnMut(PairStart)) -> Result<()> {
+        for (key, dir) in &self.jobs {
+            let (_, _, _, scenario, limbs) = key;
+            let (loaded, cfg) = pair_setup(dir, scenario, *limbs, args)?;
+            let spec = EvalSpec {
+                episodes: args.episodes,
+                steps: args.steps,
+                seed: args.seed,
+            };
+            visit(PairStart {
+                key: key_string(key),
+                method: loaded.meta.config.method,
+                episodes: limbs_sim::evaluation::start_episodes(&cfg, spec)?,
+            });
+        }
+        Ok(())
     }
 
     /// The number of evaluations.
