@@ -4,7 +4,7 @@
 # then python/benchmarks/vector_env.py (the same batch through `limbs.LimbsVectorEnv`, actions
 # drawn as that controller draws them, in Python, each step) with its default `linger` (one
 # thread kept awake between steps) and with `linger=0`, one repetition each, so that the three
-# alternate every second or two and see the same machine (this VM's speed drifts by a third
+# alternate every second or two and see the same machine (a VM's speed can drift by a third
 # within minutes). Prints each round and the medians of the per-round ratios. PY is
 # a Python whose `limbs` is a release build (`pip install ./python`, or `maturin build
 # --release` and the wheel).

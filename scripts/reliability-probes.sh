@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reruns issue 17's probes (a careless or hostile user against run folders and inputs)
+# Runs the reliability probes (a careless or hostile user against run folders and inputs)
 # against a `limbs` binary and prints, per probe, its exit status and the first line of what it
 # said. Fails if any probe panics (exit 101) or if a probe that must fail succeeds.
 #

@@ -1,4 +1,4 @@
-"""A sweep on the local Ray instance against the same runs back to back (issue 16's bar).
+"""A sweep on the local Ray instance against the same runs back to back.
 
 Each round runs every trial of the sweep file with ``limbs train`` one after another, then
 the whole sweep through ``limbs.cluster.run_sweep`` on a local Ray instance of ``--cpus``

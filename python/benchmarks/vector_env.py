@@ -32,7 +32,7 @@ def random_actions(rng, shape):
 
 def action_stream(rng, shape, block=64):
     """Random actions of ``shape``, one step at a time, drawn ``block`` steps per NumPy call
-    (each a C-contiguous view into the block): on this VM a NumPy call costs microseconds,
+    (each a C-contiguous view into the block): on a 2-vCPU VM a NumPy call costs microseconds,
     so one draw per step (``random_actions`` on one step's shape: about 18 us) would cost
     more than the Rust controller's whole draw."""
     while True:

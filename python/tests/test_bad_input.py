@@ -71,6 +71,10 @@ def test_vector_env_bad_input():
         v._batch.step(a)
     with pytest.raises(ValueError, match="threads"):
         limbs.LimbsVectorEnv(num_envs=2, threads=0)
+    with pytest.raises(ValueError, match="threads.*1..=256"):
+        limbs.LimbsVectorEnv(num_envs=2, threads=2000)
+    with pytest.raises(ValueError, match="num_envs.*1..=10000"):
+        limbs.LimbsVectorEnv(num_envs=10**9)
     with pytest.raises(ValueError, match="linger"):
         limbs.LimbsVectorEnv(num_envs=2, threads=2, linger=-1.0)
     with pytest.raises(ValueError, match="autoreset_mode"):

@@ -86,7 +86,7 @@ def test_model_properties_and_sampling(root):
     m = limbs.load_model(str(root / "models/standup/dgn/seed0"), deterministic=False, seed=4)
     assert m.method == "dgn" and m.num_limbs is None and not m.deterministic
     assert m.training_scenario == "standup"
-    # Trained on a start curriculum, tested from apart (issue 13's stand-up protocol), as
+    # Trained on a start curriculum, tested from apart (the calibrated stand-up protocol), as
     # `limbs eval` tests it.
     assert "episode.start_as_chain=0.5" in m.training_overrides
     assert m.eval_overrides == ["episode.start_as_chain=0"]

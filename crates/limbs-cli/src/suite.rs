@@ -56,8 +56,8 @@ pub struct SuiteArgs {
     #[arg(long, value_enum, default_value_t = WeightsArg::Final)]
     weights: WeightsArg,
     /// Scenario override applied on top of every test scenario, after each model's own
-    /// (repeatable, `KEY=VALUE` as in `limbs eval --set`): e.g. the limbs of the regime
-    /// before issue 13, listed in docs/environment.md.
+    /// (repeatable, `KEY=VALUE` as in `limbs eval --set`): e.g. the engine-default limbs
+    /// used before the tasks' limbs were calibrated, listed in docs/environment.md.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
 }

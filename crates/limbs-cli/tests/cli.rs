@@ -14,7 +14,7 @@ fn limbs(args: &[&str]) -> std::process::Output {
         .expect("run limbs")
 }
 
-/// Issue 13's check: the shipped stand-up DGN evaluates zero-shot with 12 limbs, tested from
+/// The shipped stand-up DGN evaluates zero-shot with 12 limbs, tested from
 /// apart (its `eval.overrides`), not with its training curriculum, and says so.
 #[test]
 fn shipped_standup_dgn_evaluates_on_twelve_limbs_from_apart() {
@@ -784,7 +784,7 @@ fn suite_in_shards_writes_the_same_files_as_one_run() {
     std::fs::remove_dir_all(&base).ok();
 }
 
-/// Issue 17's probes (`scripts/reliability-probes.sh`: run folders used twice or at once,
+/// The reliability probes (`scripts/reliability-probes.sh`: run folders used twice or at once,
 /// edited configs, divergence, lost final models, corrupt or foreign checkpoints, broken
 /// recordings, bad cameras, empty or oversized inputs, a closed pipe) against this build:
 /// every one ends in a clear error or the correct behaviour, none panics.

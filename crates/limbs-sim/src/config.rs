@@ -125,7 +125,7 @@ pub struct LimbConfig {
     /// Most children a limb's parent end holds: its `link` action (and its link-target
     /// sensor) ignores free child ends once it has this many. 0 means any number (the
     /// paper's rule: several limbs may dock onto one parent end). Default 0. With 1 every
-    /// assembly is a chain (issue 13's calibration, `docs/calibration.md`).
+    /// assembly is a chain (the stand-up calibration, `docs/calibration.md`).
     pub max_children: u32,
     /// Largest force (N) of the magnet pulling a linked child end to the parent end, until
     /// the ends meet and lock into a ball joint. Default 30. Bounded so that the magnet
@@ -146,7 +146,7 @@ pub struct LimbConfig {
     pub actuation: Actuation,
     /// Frame of the vector observations, `"world"` or `"limb"` ([`SensorFrame`]; the
     /// layout and size are the same). Default `"world"`. No heading in `"limb"`: a stand-up lever
-    /// (issue 13, docs/calibration.md sections 39-40).
+    /// (docs/calibration.md, sections 39-40).
     pub sensor_frame: SensorFrame,
 }
 
@@ -284,7 +284,7 @@ pub struct EpisodeConfig {
     /// limb k's parent end; several chains with `chain_length`) whose limbs may then unlink
     /// and relink as usual. Default 0 (the
     /// paper: limbs start apart; no draw is made, so streams are those of a config without
-    /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study (issue 13);
+    /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study;
     /// ignored by `chain`, which always starts linked.
     pub start_as_chain: f32,
     /// Limbs per chain when an episode starts linked (`chain`, or `start_as_chain`): 0, the
@@ -302,7 +302,7 @@ pub struct EpisodeConfig {
     /// episode (no reward, no length, no observation). Default 0 (no draw, no steps: streams
     /// are those of a config without it). Valid: 0..=5000, and only with `chain_length` 0
     /// (the scripted law raises one chain). A reverse-curriculum lever of the calibration
-    /// study (issue 13).
+    /// study.
     pub start_raise_steps: usize,
 }
 

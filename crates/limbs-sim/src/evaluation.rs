@@ -22,7 +22,7 @@ pub struct EvalSpec {
 
 /// The most episodes one evaluation runs: they are stepped together, one arena each, so
 /// this bounds its memory (the paper tests on 50).
-pub const MAX_EVAL_EPISODES: usize = 10_000;
+pub const MAX_EVAL_EPISODES: usize = crate::vec_env::MAX_ENVS;
 
 impl EvalSpec {
     /// Checks the episode count (1..=[`MAX_EVAL_EPISODES`]) and the episode length

@@ -167,6 +167,10 @@ impl Share<'_> {
 /// larger number is a typo, refused before any thread is started).
 pub const MAX_THREADS: usize = 256;
 
+/// The most arenas one batch holds (each is a physics world of its own: this bounds the
+/// batch's memory; an evaluation steps one per episode).
+pub const MAX_ENVS: usize = 10_000;
+
 impl VecEnv {
     /// Builds `num_envs` arenas seeded by [`env_seed`]; `threads > 1` steps them on a
     /// dedicated pool of that many threads (results are identical for any thread count).
@@ -176,8 +180,12 @@ impl VecEnv {
     /// `threads − 1` helper threads, so that a step hands work over once instead of
     /// waking a pool and then the caller.
     pub fn new(cfg: EnvConfig, num_envs: usize, seed: u64, threads: usize) -> SimResult<Self> {
-        if num_envs == 0 {
-            return Err(SimError::invalid("num_envs", 0, "an integer >= 1"));
+        if !(1..=MAX_ENVS).contains(&num_envs) {
+            return Err(SimError::invalid(
+                "num_envs",
+                num_envs,
+                &format!("an integer in 1..={MAX_ENVS}"),
+            ));
         }
         if !(1..=MAX_THREADS).contains(&threads) {
             return Err(SimError::invalid(

@@ -118,7 +118,7 @@ pub struct EnvSection {
     /// `KEY=VALUE` overrides of the scenario (e.g. `world.friction=0.8`); the body
     /// (`episode.morphology`) comes with the method and cannot be set here.
     pub overrides: Vec<String>,
-    /// Arenas stepped together. Default 16. Valid: 1..=4096, at most `ppo.steps_per_update`.
+    /// Arenas stepped together. Default 16. Valid: 1..=10,000, at most `ppo.steps_per_update`.
     pub num_envs: usize,
     /// Threads stepping them (and sharding the update). Default 1. Valid: 1..=256.
     pub threads: usize,
@@ -325,9 +325,6 @@ fn check(
 /// in memory, about 2 KB per env step with six limbs (the paper collects 2,048).
 pub const MAX_STEPS_PER_UPDATE: usize = 1 << 20;
 
-/// The most arenas a run steps together (`env.num_envs`).
-pub const MAX_ENVS: usize = 4096;
-
 /// The most optimisation epochs per update (`ppo.epochs`).
 pub const MAX_EPOCHS: usize = 1000;
 
@@ -405,10 +402,13 @@ impl TrainConfig {
         )?;
         let steps_per_env = p.steps_per_update / self.env.num_envs.max(1);
         check(
-            (1..=MAX_ENVS).contains(&self.env.num_envs) && steps_per_env >= 1,
+            (1..=limbs_sim::vec_env::MAX_ENVS).contains(&self.env.num_envs) && steps_per_env >= 1,
             "env.num_envs",
             self.env.num_envs,
-            &format!("an integer in 1..={MAX_ENVS}, at most ppo.steps_per_update"),
+            &format!(
+                "an integer in 1..={}, at most ppo.steps_per_update",
+                limbs_sim::vec_env::MAX_ENVS
+            ),
         )?;
         check(
             (1..=steps_per_env * self.env.num_envs).contains(&p.minibatches),
@@ -552,7 +552,7 @@ mod tests {
     fn sizes_a_run_uses_later_are_bounded_with_the_config() {
         for (set, field) in [
             ("ppo.steps_per_update=2000000", "ppo.steps_per_update"),
-            ("env.num_envs=5000", "env.num_envs"),
+            ("env.num_envs=20000", "env.num_envs"),
             ("env.threads=2000", "env.threads"),
             ("ppo.epochs=100000", "ppo.epochs"),
             ("eval.episodes=1000000000", "eval.episodes"),

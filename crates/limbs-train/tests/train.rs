@@ -428,8 +428,11 @@ fn eval_overrides_change_the_periodic_evaluations_and_nothing_else() {
             .start_as_chain,
         1.0
     );
+    // A run without eval.overrides is tested from the test scenario's own start too, not
+    // from its training start curriculum (which only its periodic evaluations used).
     let trained = load_model(&as_trained.dir).unwrap();
-    assert_eq!(trained.test_scenario("standup", &[]).unwrap(), env_cfg);
+    assert_ne!(env_cfg, from_apart);
+    assert_eq!(trained.test_scenario("standup", &[]).unwrap(), from_apart);
 
     // Overrides that change the body or the limb count, or that do not apply, are refused
     // before training, naming the field, and before a run folder is made for them.

@@ -199,8 +199,8 @@ pub struct SuiteSpec {
     pub weights: Weights,
     /// Scenario overrides (`KEY=VALUE`, as `limbs eval --set`) applied on top of every test
     /// scenario, after each model's own (training overrides, body, `eval.overrides`) and
-    /// before the limb sweep's count: e.g. the limbs of the regime before issue 13
-    /// (docs/environment.md, "The tasks' limbs"). Default none.
+    /// before the limb sweep's count: e.g. the engine-default limbs used before the
+    /// tasks' limbs were calibrated (docs/environment.md, "The tasks' limbs"). Default none.
     pub overrides: Vec<String>,
 }
 
