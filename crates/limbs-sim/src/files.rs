@@ -72,39 +72,67 @@ pub fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".tmp-{}-{name}", std::process::id()))
 }
 
-/// Writes `path` through `fill`, atomically: `fill` writes into a temporary file beside
-/// `path`, which is flushed, synced and renamed over `path` only when all of it succeeded.
-/// On any error the temporary file is removed and `path` is left as it was. A link to a
-/// file replaces the file it points to (the link stays); a path that is no regular file
-/// (`/dev/stdout`, a fifo) is written directly, as there is nothing to replace.
-pub fn write_atomic(
+/// Whether the file name `name` is a [`temporary_path`] of a file named `target` (of any
+/// process): what a killed write leaves behind.
+pub fn is_temporary_of(name: &str, target: &str) -> bool {
+    name.strip_prefix(".tmp-")
+        .and_then(|rest| rest.split_once('-'))
+        .is_some_and(|(pid, rest)| {
+            !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()) && rest == target
+        })
+}
+
+/// Replaces `path` with a file that `produce` writes at the path it is given, atomically:
+/// `produce` writes a temporary file beside `path` ([`temporary_path`]), which is synced
+/// and renamed over `path` only when `produce` succeeded. On any error the temporary file
+/// is removed and `path` is left as it was. A link to a file replaces the file it points to
+/// (the link stays); a path that is no regular file (`/dev/stdout`, a fifo) is handed to
+/// `produce` itself, as there is nothing to replace. `io` turns this function's own I/O
+/// errors into `produce`'s error type.
+pub fn replace_atomically<E>(
     path: &Path,
-    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> std::io::Result<()> {
+    produce: impl FnOnce(&Path) -> Result<(), E>,
+    io: impl Fn(std::io::Error) -> E,
+) -> Result<(), E> {
     let target = match std::fs::metadata(path) {
-        Ok(m) if !m.is_file() => {
-            let mut w =
-                std::io::BufWriter::new(std::fs::OpenOptions::new().write(true).open(path)?);
-            fill(&mut w)?;
-            return w.flush();
-        }
-        Ok(_) => std::fs::canonicalize(path)?,
+        Ok(m) if !m.is_file() => return produce(path),
+        Ok(_) => std::fs::canonicalize(path).map_err(&io)?,
         Err(_) => path.to_path_buf(),
     };
-    let path = target.as_path();
-    let tmp = temporary_path(path);
-    let written = (|| {
-        let file = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::new(file);
-        fill(&mut w)?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
+    let tmp = temporary_path(&target);
+    let written = produce(&tmp).and_then(|()| {
+        std::fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .and_then(|()| std::fs::rename(&tmp, &target))
+            .map_err(&io)
+    });
     if written.is_err() {
         std::fs::remove_file(&tmp).ok();
     }
     written
+}
+
+/// Writes `path` through `fill`, atomically ([`replace_atomically`]): `fill` writes into
+/// the temporary file, which replaces `path` only when all of it succeeded.
+pub fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    replace_atomically(
+        path,
+        |at| {
+            let mut w = std::io::BufWriter::new(
+                std::fs::OpenOptions::new()
+                    .write(true)
+                    .create(true)
+                    .truncate(true)
+                    .open(at)?,
+            );
+            fill(&mut w)?;
+            w.flush()
+        },
+        |e| e,
+    )
 }
 
 /// [`write_atomic`] of a byte buffer.

@@ -13,6 +13,11 @@ use crate::{io_err, TrainError};
 /// Name of the lock file inside a run folder.
 pub const LOCK_FILE: &str = ".lock";
 
+/// How often, and how far apart, a busy run-folder lock is tried again before it is taken
+/// for another run's (half a second in all).
+const LOCK_RETRIES: u32 = 50;
+const LOCK_RETRY_WAIT: std::time::Duration = std::time::Duration::from_millis(10);
+
 /// An exclusive lock on a run folder, held until it is dropped (or the process ends).
 #[derive(Debug)]
 pub struct RunLock {
@@ -46,7 +51,20 @@ pub fn lock(dir: &Path) -> Result<RunLock, TrainError> {
         .truncate(false)
         .open(&path)
         .map_err(|e| io_err(&path, e))?;
-    match file.try_lock() {
+    // A lock released a moment ago can still be held by a child this process is forking
+    // (a `git` it runs: the child keeps the lock file's description until it execs), so a
+    // busy lock is tried again for a short while before it counts as another run's.
+    let mut tries = 0;
+    let busy = loop {
+        match file.try_lock() {
+            Err(TryLockError::WouldBlock) if tries < LOCK_RETRIES => {
+                tries += 1;
+                std::thread::sleep(LOCK_RETRY_WAIT);
+            }
+            other => break other,
+        }
+    };
+    match busy {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
             let mut holder = String::new();
@@ -106,13 +124,8 @@ pub fn is_run_file(path: &Path) -> bool {
     let Some(name) = path.file_name().and_then(|n| n.to_str()) else {
         return false;
     };
-    let temporary_of = |f: &str| {
-        name == format!("{f}.tmp")
-            || name
-                .strip_prefix(".tmp-")
-                .and_then(|rest| rest.split_once('-'))
-                .is_some_and(|(pid, rest)| pid.bytes().all(|b| b.is_ascii_digit()) && rest == f)
-    };
+    let temporary_of =
+        |f: &str| name == format!("{f}.tmp") || limbs_sim::files::is_temporary_of(name, f);
     plain && RUN_FILES.iter().any(|f| name == *f || temporary_of(f))
 }
 

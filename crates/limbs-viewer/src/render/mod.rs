@@ -276,22 +276,20 @@ pub fn render_episode(data: &ReplayData, opts: RenderOptions, out: &str) -> View
     } else if lower.ends_with(".mp4") {
         let fps = 1.0 / (data.dt * opts.every as f32);
         let frames: Vec<usize> = r.frame_indices().collect();
-        // ffmpeg writes a temporary file (its name ends in the same `.mp4`), renamed when
-        // ffmpeg has succeeded.
-        let tmp = limbs_sim::files::temporary_path(out_path);
-        let tmp_str = tmp.to_string_lossy().into_owned();
-        let encoded = (|| {
-            let mut mp4 = encode::Mp4Writer::spawn(&tmp_str, opts.width, opts.height, fps)?;
-            for &k in &frames {
-                mp4.frame(&r.frame(k))?;
-            }
-            mp4.finish()?;
-            std::fs::rename(&tmp, out_path).map_err(|e| io_err(out, e))
-        })();
-        if encoded.is_err() {
-            std::fs::remove_file(&tmp).ok();
-        }
-        encoded.map(|()| frames.len())
+        // ffmpeg writes the temporary file (its name ends in the same `.mp4`).
+        limbs_sim::files::replace_atomically(
+            out_path,
+            |at| {
+                let at = at.to_string_lossy();
+                let mut mp4 = encode::Mp4Writer::spawn(&at, opts.width, opts.height, fps)?;
+                for &k in &frames {
+                    mp4.frame(&r.frame(k))?;
+                }
+                mp4.finish()
+            },
+            |e| io_err(out, e),
+        )?;
+        Ok(frames.len())
     } else {
         Err(ViewerError::InvalidOption {
             field: "out",
