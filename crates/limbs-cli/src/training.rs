@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use limbs_train::trainer::{self, RunOptions};
 use limbs_train::TrainConfig;
 
@@ -69,15 +69,7 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         // again); every other run refuses a folder holding one unless --overwrite.
         let demo = args.config.is_none() && args.name.is_none();
         let mut cfg = match &args.config {
-            Some(p) => {
-                let text = limbs_sim::files::read_text_limited(
-                    p,
-                    limbs_sim::files::MAX_CONFIG_BYTES,
-                    "configs",
-                )
-                .with_context(|| format!("reading {}", p.display()))?;
-                TrainConfig::from_toml_str(&text, &p.display().to_string())?
-            }
+            Some(p) => TrainConfig::from_toml_file(p)?,
             None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,
         };
         cfg = cfg.with_overrides(&args.overrides)?;

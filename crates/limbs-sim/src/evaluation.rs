@@ -120,16 +120,14 @@ pub fn evaluate(
     env_cfg: &EnvConfig,
     spec: EvalSpec,
 ) -> SimResult<EvalResult> {
-    spec.validate()?;
     let EvalSpec {
         episodes,
         steps,
         seed,
     } = spec;
-    let mut cfg = env_cfg.clone();
-    cfg.episode.max_steps = steps;
-    let n = cfg.episode.num_limbs;
+    let n = env_cfg.episode.num_limbs;
     check_limb_count(controller, n)?;
+    // Checks the spec before any arena is built.
     let mut envs = start_episodes(env_cfg, spec)?;
     controller.reset(seed);
     let mut actions = vec![LimbAction::default(); episodes * n];
@@ -158,7 +156,7 @@ pub fn evaluate(
             result.scores.push(f.stats.score);
             result
                 .normalized
-                .push(f.stats.normalized_score(cfg.task, cfg.limb.length));
+                .push(f.stats.normalized_score(env_cfg.task, env_cfg.limb.length));
             result
                 .assembly_sizes
                 .push(f.stats.mean_assembly_size as f64);

@@ -505,8 +505,9 @@ fn f32_tensors_under(st: &SafeTensors, prefix: &str) -> Result<Vec<NamedTensor>,
     Ok(out)
 }
 
-/// Reads a checkpoint written by [`save`]: checks its checksum (when it has one, as every
-/// checkpoint since it existed does), every tensor's dtype and shape, and the normaliser.
+/// Reads a checkpoint written by [`save`] (within
+/// [`limbs_sim::files::MAX_CHECKPOINT_BYTES`]): checks its checksum (a checkpoint without
+/// one is refused), every tensor's dtype and shape, the normaliser and the run state.
 pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
     let bytes =
         limbs_sim::files::read_limited(path, limbs_sim::files::MAX_CHECKPOINT_BYTES, "checkpoints")
@@ -696,7 +697,7 @@ fn check_run_state(meta: &CheckpointMeta, training: &EnvConfig) -> Result<(), St
             .find(|&&a| a % n != 0 || a / n > max)
         {
             return Err(format!(
-                "resume state holds an episode of {a} limb actions; episodes of {n} limbs hold a multiple of {n}, fewer than {max} steps"
+                "resume state holds an episode of {a} limb actions; episodes of {n} limbs hold a multiple of {n}, at most {max} steps"
             ));
         }
     }

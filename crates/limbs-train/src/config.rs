@@ -469,6 +469,13 @@ impl TrainConfig {
         Ok(cfg)
     }
 
+    /// Reads and parses a training config file ([`TrainConfig::from_toml_str`]) within
+    /// [`limbs_sim::files::MAX_CONFIG_BYTES`]; the error names the file.
+    pub fn from_toml_file(path: &std::path::Path) -> Result<Self, TrainError> {
+        let text = crate::read_config_text(path).map_err(|e| crate::io_err(path, e))?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
     /// Applies dotted `KEY=VALUE` overrides (`ppo.lr=1e-4`, `env.scenario=locomotion`).
     pub fn with_overrides(&self, overrides: &[String]) -> Result<Self, TrainError> {
         let mut doc = toml::Value::try_from(self).expect("serialisable");
