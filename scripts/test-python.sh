@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The Python package's tests: builds one abi3 wheel of `limbs-arena` (python/) with maturin
-# in the dev profile (sharing `cargo test`'s build), installs it into a fresh venv of the
+# The Python package's tests: builds the wheel users get (scripts/build-wheel.sh: abi3,
+# manylinux_2_28 through zig, here in the dev profile), installs it into a fresh venv of the
 # newest CPython pyenv has here (else PYTHON, default python3) and runs pytest there, then
-# installs the same wheel on the oldest CPython pyenv has (3.9) and steps an arena with it.
-# Ray (python/requirements-ray.txt) goes into the test venv for the cluster tests.
+# installs the same wheel on the oldest CPython pyenv has (3.9) and runs its `limbs` command
+# and an arena with it. Ray (python/requirements-ray.txt) goes into the test venv for the
+# cluster tests.
 #
 #   scripts/test-python.sh
 set -euo pipefail
@@ -25,10 +26,14 @@ PY=${PYTHON:-${NEWEST:-python3}}
 # Ray (the optional `ray` extra, for tests/test_cluster.py) installs while the wheel builds.
 "$W/venv/bin/pip" install "${pip_quiet[@]}" -r python/requirements-ray.txt > "$W/ray-install.log" 2>&1 &
 ray_install=$!
-(cd python && "$W/venv/bin/maturin" build --locked --quiet --profile dev --out "$W/wheel")
+PATH="$W/venv/bin:$PATH" scripts/build-wheel.sh --profile dev --out "$W/wheel"
 wait "$ray_install" || { cat "$W/ray-install.log"; exit 1; }
 wheel=$(ls "$W"/wheel/*.whl)
-echo "wheel: $(basename "$wheel")"
+echo "wheel: $(basename "$wheel") ($(du -h "$wheel" | cut -f1))"
+case "$wheel" in
+  *manylinux_2_28_x86_64.whl|*manylinux_2_17_x86_64*.whl|*manylinux2014_x86_64.whl) ;;
+  *linux*) echo "the wheel is tagged for a newer glibc than manylinux_2_28: $wheel"; exit 1 ;;
+esac
 "$W/venv/bin/pip" install "${pip_quiet[@]}" --no-deps "$wheel"
 # The `limbs` binary for the parity tests: the one `cargo test --workspace` (or `cargo run`)
 # built, else built now (a `cargo build -p limbs-cli` after `cargo test --workspace` would
@@ -44,7 +49,8 @@ if [ -z "$OLDEST" ]; then
 fi
 "$OLDEST" -m venv "$W/oldest"
 "$W/oldest/bin/pip" install "${pip_quiet[@]}" "$wheel"
-"$W/oldest/bin/python" - <<'PY'
+(cd "$W" && PATH="$W/oldest/bin:/usr/bin:/bin" limbs scenarios >/dev/null)
+(cd "$W" && "$W/oldest/bin/python" - <<'PY'
 import sys, numpy as np, gymnasium as gym, limbs
 env = gym.make("limbs/Standup-v0")
 obs, _ = env.reset(seed=0)
@@ -53,5 +59,7 @@ assert obs["limbs"].shape == (6, limbs.OBS_DIM) and isinstance(r, float)
 v = limbs.LimbsVectorEnv(num_envs=2, threads=2)
 v.reset(seed=0)
 v.step(np.zeros((2, 6, 5), np.float32))
-print(f"CPython {sys.version.split()[0]}: the wheel imports and steps (gymnasium {gym.__version__})")
+m = limbs.load_model("standup/dgn/seed0")
+print(f"CPython {sys.version.split()[0]}: the wheel imports, steps and loads {m.method} by name (gymnasium {gym.__version__})")
 PY
+)

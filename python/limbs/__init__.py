@@ -8,17 +8,27 @@ A Rust core (``limbs._limbs``) with the environments researchers' tools expect:
   (``gymnasium.make_vec("limbs/Standup-v0", num_envs=16, vectorization_mode="vector_entry_point")``).
 - ``limbs.parallel.LimbsParallelEnv`` — a PettingZoo ``ParallelEnv``, one agent per limb
   (needs the ``pettingzoo`` extra).
-- :func:`load_model` — a trained run folder acting through the Rust agent;
-  ``limbs.reference.ReferencePolicy`` — the same network in NumPy.
+- :func:`load_model` — a trained run folder or a shipped model by name (:func:`models`)
+  acting through the Rust agent; ``model.evaluate(...)`` and ``model.record(...)`` as
+  ``limbs eval`` and ``limbs record``; ``limbs.reference.ReferencePolicy`` — the same
+  network in NumPy.
+- :func:`train` and :class:`Training` — the Rust trainer (``limbs train``'s code), its updates
+  streamed to a callback or an iterator.
+- :class:`Recording` — a recorded episode: the 3D replay page inline in Jupyter, renders.
+- The ``limbs`` command itself (every subcommand of the Rust command line) is installed with
+  the package; ``python -m limbs`` runs it too.
 """
 
 from __future__ import annotations
 
 import gymnasium as _gym
 
-from ._limbs import ACTION_DIM, OBS_DIM, Arena, Batch, ClosedError, Model, env_seed, scenario_config, scenario_names
+from ._limbs import ACTION_DIM, OBS_DIM, Arena, Batch, ClosedError, Model, __version__, env_seed, scenario_config, scenario_names
 from .env import LimbsEnv
 from .model import load_model, make_test_env
+from .recording import Recording
+from .shipped import configs, models
+from .training import Training, train
 from .vector import LimbsVectorEnv
 
 __all__ = [
@@ -30,12 +40,17 @@ __all__ = [
     "LimbsEnv",
     "LimbsVectorEnv",
     "Model",
+    "Recording",
+    "Training",
+    "configs",
     "env_seed",
     "env_id",
     "load_model",
     "make_test_env",
+    "models",
     "scenario_config",
     "scenario_names",
+    "train",
 ]
 
 

@@ -8,8 +8,8 @@ Two commands, the same on one machine and on a cluster::
 Without ``--address`` (or ``RAY_ADDRESS``) each starts a local Ray instance on this machine;
 with one it joins that cluster, as Ray's own tools do. Ray's usage statistics are off.
 
-Every node has this package (``limbs-arena[ray]``) and the ``limbs`` binary (``$LIMBS_BIN``,
-else ``limbs`` on its ``PATH``: ``cargo install --path crates/limbs-cli --locked``). Nothing assumes a shared
+Every node has this package (``limbs-arena[ray]``), whose ``limbs`` command the trials run
+(``$LIMBS_BIN`` names another ``limbs`` binary instead). Nothing assumes a shared
 filesystem: the driver reads the sweep's configs and the suite's models and ships their bytes
 through Ray; a trial's run folder (its checkpoint after each one is written, the whole folder
 at the end) travels back through a store actor on the driver's node, which writes the
@@ -76,18 +76,22 @@ def read_config_text(path: pathlib.Path, what: str) -> str:
 
 
 def limbs_binary(explicit: Optional[str] = None) -> str:
-    """The ``limbs`` binary on this node: ``explicit``, else ``$LIMBS_BIN``, else ``limbs`` on
-    ``PATH``; an error says how to install it."""
+    """The ``limbs`` command on this node: ``explicit``, else ``$LIMBS_BIN``, else the
+    package's own ``limbs`` beside this Python (the wheel installs it into the environment's
+    ``bin/``, active or not), else ``limbs`` on ``PATH``; an error says how to install it."""
     for candidate in (explicit, os.environ.get("LIMBS_BIN")):
         if candidate:
             if not (os.path.isfile(candidate) and os.access(candidate, os.X_OK)):
                 raise FileNotFoundError(f"limbs binary `{candidate}` is not an executable file")
             return candidate
+    beside = pathlib.Path(sys.executable).parent / ("limbs.exe" if os.name == "nt" else "limbs")
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
     found = shutil.which("limbs")
     if found is None:
         raise FileNotFoundError(
-            "no `limbs` binary on this node: set LIMBS_BIN or put `limbs` on PATH "
-            "(cargo install --path crates/limbs-cli --locked)"
+            "no `limbs` command on this node: install the package (pip install limbs-arena), "
+            "or set LIMBS_BIN to a `limbs` binary"
         )
     return found
 
@@ -139,7 +143,14 @@ class Sweep:
 
     @staticmethod
     def load(path: str) -> "Sweep":
+        """A sweep file, or a shipped sweep's name (``demo``: ``limbs/sweeps/demo.toml``)."""
         file = pathlib.Path(path)
+        if not file.exists() and not file.is_absolute():
+            from .shipped import sweeps_dir
+
+            shipped = sweeps_dir() / (path if path.endswith(".toml") else path + ".toml")
+            if shipped.is_file():
+                file = shipped
         try:
             doc = tomllib.loads(read_config_text(file, "sweep file"))
         except FileNotFoundError:
@@ -665,9 +676,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--address", help="Ray cluster to join (default: $RAY_ADDRESS, else a local instance)")
-    common.add_argument("--limbs-bin", help="the limbs binary on every node (default: $LIMBS_BIN, else limbs on PATH)")
+    common.add_argument("--limbs-bin", help="the limbs binary on every node (default: $LIMBS_BIN, else the package's own limbs)")
     sw = sub.add_parser("sweep", parents=[common], help="every trial of a sweep file as a Ray Tune trial")
-    sw.add_argument("sweep", help="sweep file (TOML): tasks, methods, seeds, set, grid")
+    sw.add_argument("sweep", help="sweep file (TOML): tasks, methods, seeds, set, grid; or a shipped sweep's name (demo)")
     sw.add_argument("--out", default="models-sweep", help="models tree the run folders are written to")
     su = sub.add_parser("suite", parents=[common], help="limbs suite with one Ray task per (model, scenario) pair")
     su.add_argument("--models", default="models")

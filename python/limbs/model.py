@@ -1,4 +1,5 @@
-"""Trained models from Python: a run folder acting through the Rust agent."""
+"""Trained models from Python: a run folder, a checkpoint or a shipped model by name, acting
+through the Rust agent, evaluated and recorded as ``limbs eval`` and ``limbs record`` do."""
 
 from __future__ import annotations
 
@@ -6,19 +7,23 @@ from typing import Optional, Sequence
 
 from . import _limbs
 from .env import LimbsEnv
+from .shipped import model_path
 
 
 def load_model(path: str, deterministic: bool = True, seed: int = 0) -> "_limbs.Model":
-    """Loads a run folder (its ``final.safetensors``, else its latest checkpoint) or a
-    checkpoint file as a :class:`limbs.Model`, acting through the Rust agent as
-    ``limbs eval`` does: ``model.act(obs["limbs"], obs["parents"])`` gives ``(N, 5)``
+    """Loads a run folder (its ``final.safetensors``, else its latest checkpoint), a
+    checkpoint file, or a shipped model by name (``"standup/dgn/seed0"``; ``limbs.models()``
+    lists them, from any directory) as a :class:`limbs.Model`, acting through the Rust agent
+    as ``limbs eval`` does: ``model.act(obs["limbs"], obs["parents"])`` gives ``(N, 5)``
     actions (or ``(E, N, 5)`` for a batch). ``deterministic`` acts on the distribution's
     mode (the suite's setting); else it samples from a stream started by ``seed``.
+    ``model.evaluate(...)`` and ``model.record(...)`` run ``limbs eval`` and ``limbs record``
+    on it.
     A batch acts as each arena alone, bit for bit where ``limbs._limbs.matmul_kernel()`` is
     ``"avx512"`` or ``"avx2"``; with the ``"gemm"`` kernel (CPUs without AVX2) the batch's
     float32 sums are blocked by its row count and may differ in the last bits.
     """
-    return _limbs.Model(str(path), deterministic, seed)
+    return _limbs.Model(str(model_path(str(path))), deterministic, seed)
 
 
 def make_test_env(

@@ -184,13 +184,5 @@ def test_bad_sweep_files_name_the_field(tmp_path, root):
     ]
     assert v.trials[1].overrides == ["total_steps=1000", "env.overrides=['episode.num_limbs=2']"]
     assert "`variant`" in err({"tasks": ["standup"], "methods": ["dgn"], "variant": [{"name": "a/b"}]})
-    with pytest.raises(FileNotFoundError, match="LIMBS_BIN"):
-        saved = os.environ.pop("LIMBS_BIN", None)
-        path = os.environ.get("PATH", "")
-        os.environ["PATH"] = str(tmp_path)
-        try:
-            cluster.limbs_binary()
-        finally:
-            os.environ["PATH"] = path
-            if saved is not None:
-                os.environ["LIMBS_BIN"] = saved
+    with pytest.raises(FileNotFoundError, match="not an executable"):
+        cluster.limbs_binary(str(tmp_path / "no-such-limbs"))

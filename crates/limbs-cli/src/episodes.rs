@@ -161,6 +161,45 @@ pub fn record(
     Ok(())
 }
 
+/// Evaluates whoever acts over `spec.episodes` seeded episodes stepped together: the line
+/// `limbs eval` prints, and what its `--out` holds (the summary, every episode's score and
+/// who acted) as JSON.
+fn evaluation(
+    a: &mut Acting,
+    args: &ScenarioArgs,
+    spec: EvalSpec,
+) -> Result<(String, serde_json::Value)> {
+    let r = evaluate(a.controller.as_mut(), &a.env, spec)?;
+    let s = r.summary();
+    let EvalSpec {
+        episodes,
+        steps,
+        seed,
+    } = spec;
+    let line = format!(
+        "{} on {} ({episodes} episodes x {steps} steps): score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}, unstable episodes {}",
+        a.label,
+        a.scenario,
+        s.score_mean,
+        s.score_std,
+        s.normalized_mean,
+        s.normalized_std,
+        s.mean_assembly_size,
+        r.unstable
+    );
+    let mut json = serde_json::json!({
+        "scenario": a.scenario, "overrides": args.overrides,
+        "episodes": episodes, "steps": steps, "seed": seed,
+        "score_mean": s.score_mean, "score_std": s.score_std,
+        "normalized_mean": s.normalized_mean, "normalized_std": s.normalized_std,
+        "mean_assembly_size": s.mean_assembly_size, "unstable_episodes": r.unstable,
+        "scores": r.scores, "normalized_scores": r.normalized,
+    });
+    let fields = json.as_object_mut().expect("an object");
+    fields.extend(a.provenance.clone());
+    Ok((line, json))
+}
+
 /// Evaluates whoever acts over `episodes` seeded episodes stepped together.
 pub fn eval(
     a: &mut Acting,
@@ -175,33 +214,80 @@ pub fn eval(
         steps,
         seed,
     };
-    let r = evaluate(a.controller.as_mut(), &a.env, spec)?;
-    let s = r.summary();
-    println!(
-        "{} on {} ({episodes} episodes x {steps} steps): score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}, unstable episodes {}",
-        a.label,
-        a.scenario,
-        s.score_mean,
-        s.score_std,
-        s.normalized_mean,
-        s.normalized_std,
-        s.mean_assembly_size,
-        r.unstable
-    );
+    let (line, json) = evaluation(a, args, spec)?;
+    println!("{line}");
     if let Some(path) = out {
-        let mut json = serde_json::json!({
-            "scenario": a.scenario, "overrides": args.overrides,
-            "episodes": episodes, "steps": steps, "seed": seed,
-            "score_mean": s.score_mean, "score_std": s.score_std,
-            "normalized_mean": s.normalized_mean, "normalized_std": s.normalized_std,
-            "mean_assembly_size": s.mean_assembly_size, "unstable_episodes": r.unstable,
-            "scores": r.scores, "normalized_scores": r.normalized,
-        });
-        let fields = json.as_object_mut().expect("an object");
-        fields.extend(a.provenance.clone());
         let text = serde_json::to_string_pretty(&json)?;
         limbs_sim::files::write_bytes_atomic(Path::new(path), text.as_bytes())
             .with_context(|| format!("writing {path}"))?;
     }
     Ok(())
+}
+
+/// A trained model evaluated as `limbs eval --model` evaluates it.
+#[derive(Debug, Clone)]
+pub struct ModelEvaluation {
+    /// The line `limbs eval` prints.
+    pub summary: String,
+    /// What `limbs eval --out` writes.
+    pub json: serde_json::Value,
+}
+
+/// A trained model acting as `limbs eval --model` and `limbs record --model` prepare it,
+/// with the scenario arguments it acts under.
+fn model_acting(
+    model: &str,
+    scenario: Option<&str>,
+    overrides: &[String],
+    deterministic: bool,
+) -> Result<(ScenarioArgs, Acting)> {
+    let args = ScenarioArgs {
+        scenario: scenario.map(str::to_string),
+        overrides: overrides.to_vec(),
+    };
+    let actor = Actor {
+        model: Some(model),
+        policy: PolicyName::Scripted,
+        deterministic,
+    };
+    let acting = actor.prepare(&args)?;
+    Ok((args, acting))
+}
+
+/// `limbs eval --model MODEL [--scenario S] [--set ...] [--deterministic]` with `spec`'s
+/// episodes, steps and seed, as a value: the model tested on `scenario` (default: the one it
+/// was trained on) exactly as the command tests it.
+pub fn evaluate_model(
+    model: &str,
+    scenario: Option<&str>,
+    overrides: &[String],
+    deterministic: bool,
+    spec: EvalSpec,
+) -> Result<ModelEvaluation> {
+    spec.validate()?;
+    let (args, mut acting) = model_acting(model, scenario, overrides, deterministic)?;
+    let (summary, json) = evaluation(&mut acting, &args, spec)?;
+    Ok(ModelEvaluation { summary, json })
+}
+
+/// `limbs record --model MODEL [--scenario S] [--set ...] [--deterministic] --seed SEED
+/// --steps STEPS --out OUT [--html HTML]`: one episode of the model, saved.
+#[allow(clippy::too_many_arguments)]
+pub fn record_model(
+    model: &str,
+    scenario: Option<&str>,
+    overrides: &[String],
+    deterministic: bool,
+    seed: u64,
+    steps: usize,
+    out: &str,
+    html: Option<&str>,
+) -> Result<()> {
+    anyhow::ensure!(
+        (1..=crate::MAX_RECORDED_STEPS).contains(&steps),
+        "steps must be in 1..={}",
+        crate::MAX_RECORDED_STEPS
+    );
+    let (_, mut acting) = model_acting(model, scenario, overrides, deterministic)?;
+    record(&mut acting, seed, steps, out, html)
 }

@@ -6,10 +6,13 @@ use anyhow::{bail, Result};
 use limbs_train::trainer::{self, RunOptions};
 use limbs_train::TrainConfig;
 
+use crate::Shipped;
+
 /// Options of `limbs train`.
 #[derive(clap::Args, Debug)]
 pub struct TrainArgs {
-    /// Training config (TOML). Without one: the short stand-up demo `configs/demo.toml`.
+    /// Training config (TOML), or a shipped config's name where one ships (`standup/dgn`).
+    /// Without one: the short stand-up demo `configs/demo.toml`.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Config overrides, `KEY=VALUE` with dotted keys (`ppo.lr=1e-4`, `total_steps=1000000`).
@@ -45,65 +48,110 @@ pub struct TrainArgs {
 /// The demo config, compiled in so that `limbs train` works from any folder.
 const DEMO: &str = include_str!("../../../configs/demo.toml");
 
-/// Runs `limbs train`.
-pub fn train(args: &TrainArgs) -> Result<()> {
-    let opts = RunOptions {
-        runs_dir: args.runs_dir.clone(),
-        command_line: std::env::args().collect::<Vec<_>>().join(" "),
-        overwrite: args.overwrite,
-        progress: !args.quiet,
-        stop_after_updates: args.stop_after_updates.map(|n| n as usize),
-    };
-    let s = if let Some(dir) = &args.resume {
-        if !args.overrides.is_empty()
-            || args.seed.is_some()
-            || args.name.is_some()
-            || args.config.is_some()
-        {
-            bail!("--resume continues a run with the config stored in its checkpoint; it takes no --config, --set, --seed or --name");
+/// A training run as asked for, by `limbs train` or by the Python package's `limbs.train`:
+/// the same request trains the same bits either way.
+#[derive(Debug, Clone, Default)]
+pub struct TrainRequest {
+    /// Training config: a TOML path, or a shipped config's name (`standup/dgn`); `None`:
+    /// the short stand-up demo (`configs/demo.toml`, compiled in).
+    pub config: Option<PathBuf>,
+    /// `KEY=VALUE` overrides of the config, applied in order.
+    pub overrides: Vec<String>,
+    /// Master seed instead of the config's.
+    pub seed: Option<u64>,
+    /// Run name instead of the config's (the run folder is `runs_dir/name`).
+    pub name: Option<String>,
+    /// Continue the run in this folder from its latest checkpoint (nothing else may be set).
+    pub resume: Option<PathBuf>,
+}
+
+impl TrainRequest {
+    /// The options of `limbs train`.
+    fn of_args(args: &TrainArgs) -> Self {
+        TrainRequest {
+            config: args.config.clone(),
+            overrides: args.overrides.clone(),
+            seed: args.seed,
+            name: args.name.clone(),
+            resume: args.resume.clone(),
         }
-        println!("resuming {}", dir.display());
-        trainer::resume(dir, &opts)?
-    } else {
-        // The no-argument demo replaces its own earlier run (the README's first command runs
-        // again); every other run refuses a folder holding one unless --overwrite.
-        let demo = args.config.is_none() && args.name.is_none();
-        let mut cfg = match &args.config {
-            Some(p) => TrainConfig::from_toml_file(p)?,
+    }
+
+    /// The resolved config of a fresh run (the config file or the demo, then the overrides,
+    /// the seed and the name), validated.
+    pub fn resolve(&self, shipped: &Shipped) -> Result<TrainConfig> {
+        let mut cfg = match &self.config {
+            Some(p) => TrainConfig::from_toml_file(&shipped.config(p))?,
             None => TrainConfig::from_toml_str(DEMO, "configs/demo.toml")?,
         };
-        cfg = cfg.with_overrides(&args.overrides)?;
-        if let Some(s) = args.seed {
+        cfg = cfg.with_overrides(&self.overrides)?;
+        if let Some(s) = self.seed {
             cfg.seed = s;
         }
-        if let Some(n) = &args.name {
+        if let Some(n) = &self.name {
             cfg.name = n.clone();
         }
         cfg.validate()?;
-        let folder = args.runs_dir.join(&cfg.name);
-        let replace_demo = demo && !args.overwrite && folder.join("config.toml").exists();
-        if replace_demo {
-            println!("replacing the earlier demo run in {}", folder.display());
-        }
-        let opts = RunOptions {
-            overwrite: args.overwrite || replace_demo,
-            ..opts
+        Ok(cfg)
+    }
+
+    /// Trains (or resumes) as asked, into `opts.runs_dir`, then draws the run's curves
+    /// (`curves.{png,svg}` in the run folder). The no-argument demo replaces its own earlier
+    /// run (the README's first command runs again); any other run refuses a folder holding
+    /// one unless `opts.overwrite`.
+    pub fn run(&self, opts: &RunOptions, shipped: &Shipped) -> Result<trainer::RunSummary> {
+        let s = if let Some(dir) = &self.resume {
+            if !self.overrides.is_empty()
+                || self.seed.is_some()
+                || self.name.is_some()
+                || self.config.is_some()
+            {
+                bail!("--resume continues a run with the config stored in its checkpoint; it takes no --config, --set, --seed or --name");
+            }
+            println!("resuming {}", dir.display());
+            trainer::resume(dir, opts)?
+        } else {
+            let demo = self.config.is_none() && self.name.is_none();
+            let cfg = self.resolve(shipped)?;
+            let folder = opts.runs_dir.join(&cfg.name);
+            let replace_demo = demo && !opts.overwrite && folder.join("config.toml").exists();
+            if replace_demo {
+                println!("replacing the earlier demo run in {}", folder.display());
+            }
+            let opts = RunOptions {
+                overwrite: opts.overwrite || replace_demo,
+                ..opts.clone()
+            };
+            println!(
+                "training {} on {} for {} env steps ({} arenas) -> {}",
+                cfg.method,
+                cfg.env.scenario,
+                cfg.total_steps,
+                cfg.env.num_envs,
+                folder.display()
+            );
+            trainer::train(cfg, &opts)?
         };
-        println!(
-            "training {} on {} for {} env steps ({} arenas) -> {}",
-            cfg.method,
-            cfg.env.scenario,
-            cfg.total_steps,
-            cfg.env.num_envs,
-            args.runs_dir.join(&cfg.name).display()
-        );
-        trainer::train(cfg, &opts)?
+        let cfg = &s.config;
+        limbs_report::run_curves::run_folder_curves(
+            &s.dir,
+            &format!("{} on {}", cfg.method, cfg.env.scenario),
+        )?;
+        Ok(s)
+    }
+}
+
+/// Runs `limbs train` (`line`: the command line, for the run's `command.txt`).
+pub fn train(args: &TrainArgs, line: &str, shipped: &Shipped) -> Result<()> {
+    let opts = RunOptions {
+        runs_dir: args.runs_dir.clone(),
+        command_line: line.to_string(),
+        overwrite: args.overwrite,
+        progress: !args.quiet,
+        stop_after_updates: args.stop_after_updates.map(|n| n as usize),
+        ..RunOptions::default()
     };
-    let cfg = &s.config;
-    limbs_report::run_curves::run_folder_curves(
-        &s.dir,
-        &format!("{} on {}", cfg.method, cfg.env.scenario),
-    )?;
+    let s = TrainRequest::of_args(args).run(&opts, shipped)?;
     let eval = match &s.final_eval {
         Some(e) => format!(
             "score {:.2} ± {:.2}, normalised {:.3} ± {:.3}, mean assembly size {:.2}{}",
@@ -124,6 +172,13 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         println!(
             "already finished: {} env steps, nothing to train. Last evaluation: {eval}. Run folder: {}",
             s.global_step,
+            s.dir.display()
+        );
+    } else if s.stopped_early {
+        println!(
+            "stopped at {} env steps with a checkpoint ({:.0} s); `limbs train --resume {}` continues it",
+            s.global_step,
+            s.elapsed_s,
             s.dir.display()
         );
     } else {

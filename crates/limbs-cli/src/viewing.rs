@@ -128,3 +128,18 @@ pub fn render(args: &RenderArgs) -> Result<()> {
     println!("rendered {n} frame(s) of {} to {}", args.episode, args.out);
     Ok(())
 }
+
+/// Renders `episode` (a recording) to `out` (.gif, .png or .mp4) with `opts`, as `limbs
+/// render` does (its defaults: [`RenderOptions::default`], a camera following the limbs);
+/// returns the frames drawn.
+pub fn render_recording(episode: &str, out: &str, opts: RenderOptions) -> Result<usize> {
+    let data = ReplayData::from_recording(&Recording::load(episode)?)?;
+    opts.validate(limbs_sim::record::MAX_FRAMES)?;
+    Ok(render_episode(&data, opts, out)?)
+}
+
+/// The self-contained 3D replay page (HTML) of a recording, as `limbs replay` writes it.
+pub fn replay_page(episode: &str) -> Result<String> {
+    let rec = Recording::load(episode)?;
+    Ok(replay_html(&ReplayData::from_recording(&rec)?)?)
+}

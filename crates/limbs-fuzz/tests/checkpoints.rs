@@ -49,6 +49,7 @@ fn seeds() -> &'static [Vec<u8>] {
                 overwrite: false,
                 progress: false,
                 stop_after_updates: None,
+                ..RunOptions::default()
             };
             train(cfg, &opts).unwrap();
             for f in ["checkpoint.safetensors", "final.safetensors"] {
@@ -216,6 +217,7 @@ fn resume_from(bytes: &[u8], update: usize, scratch: &Path) -> Result<(), limbs_
         overwrite: false,
         progress: false,
         stop_after_updates: Some(update.max(1)),
+        ..RunOptions::default()
     };
     limbs_train::trainer::resume(scratch, &opts).map(|_| ())
 }

@@ -7,10 +7,18 @@
 //! - [`arena::Arena`]: one [`limbs_sim::Env`] (`reset` / `step` on numpy arrays).
 //! - [`batch::Batch`]: one [`limbs_sim::VecEnv`], stepped with the GIL released.
 //! - [`model::Model`]: a trained run folder or checkpoint acting through
-//!   [`limbs_policy::Agent`].
+//!   [`limbs_policy::Agent`], evaluated and recorded as `limbs eval` and `limbs record` do.
+//! - [`training::Training`]: a `limbs train` run on a thread of its own, read as an
+//!   iterator of its updates.
+//! - [`training::cli_main`]: the `limbs` command line itself (the package's `limbs` command);
+//!   [`viewing`]: replay pages and renders of recordings.
 //!
 //! Every error is a Python exception whose message names the problem (the field and the
 //! valid range, the expected shape); nothing panics across the boundary on bad input.
+
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -19,6 +27,8 @@ pub mod arena;
 pub mod batch;
 mod convert;
 pub mod model;
+pub mod training;
+pub mod viewing;
 
 pyo3::create_exception!(
     _limbs,
@@ -74,8 +84,13 @@ fn _limbs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arena::Arena>()?;
     m.add_class::<batch::Batch>()?;
     m.add_class::<model::Model>()?;
+    m.add_class::<training::Training>()?;
+    m.add_function(wrap_pyfunction!(training::cli_main, m)?)?;
+    m.add_function(wrap_pyfunction!(viewing::replay_html, m)?)?;
+    m.add_function(wrap_pyfunction!(viewing::render, m)?)?;
     m.add("ClosedError", m.py().get_type::<ClosedError>())?;
     m.add("OBS_DIM", limbs_sim::OBS_DIM)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("ACTION_DIM", convert::ACTION_DIM)?;
     m.add_function(wrap_pyfunction!(env_seed, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_names, m)?)?;

@@ -185,4 +185,81 @@ impl Model {
     fn deterministic(&self) -> bool {
         self.agent.mode() == ActionMode::Deterministic
     }
+
+    /// `limbs eval --model` on this model: `episodes` seeded episodes (batch seed `seed`) of
+    /// `steps` steps on `scenario` (default: the training scenario) with `overrides`, acting
+    /// deterministically unless `deterministic` is false (default: as loaded). Returns what
+    /// `limbs eval --out` writes, as a dict (`score_mean`, `score_std`, `normalized_mean`,
+    /// `scores`, ...). The GIL is released while it runs.
+    #[pyo3(signature = (scenario = None, episodes = 10, steps = 1200, seed = 0,
+                        overrides = Vec::new(), deterministic = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn evaluate<'py>(
+        &self,
+        py: Python<'py>,
+        scenario: Option<String>,
+        episodes: usize,
+        steps: usize,
+        seed: u64,
+        overrides: Vec<String>,
+        deterministic: Option<bool>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let deterministic = deterministic.unwrap_or(self.deterministic());
+        let spec = limbs_sim::EvalSpec {
+            episodes,
+            steps,
+            seed,
+        };
+        let path = self.path.clone();
+        let result = py.detach(|| {
+            limbs_cli::evaluate_model(&path, scenario.as_deref(), &overrides, deterministic, spec)
+        });
+        let e = result.map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+        let text =
+            serde_json::to_string(&e.json).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        py.import("json")?.call_method1("loads", (text,))
+    }
+
+    /// `limbs record --model` on this model: one episode (arena seed `seed`, at most `steps`
+    /// steps) on `scenario` (default: the training scenario) with `overrides`, saved to `out`
+    /// (.json, .json.gz, or .html for a replay page only) and, with `html`, also as a replay
+    /// page there. Returns the episode as a `limbs.Recording` (which a notebook displays as
+    /// the replay page), or `None` when `out` is a page. The GIL is released while it runs.
+    #[pyo3(signature = (out = "episode.json".to_string(), scenario = None, seed = 0,
+                        steps = 1200, overrides = Vec::new(), deterministic = None, html = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn record<'py>(
+        &self,
+        py: Python<'py>,
+        out: String,
+        scenario: Option<String>,
+        seed: u64,
+        steps: usize,
+        overrides: Vec<String>,
+        deterministic: Option<bool>,
+        html: Option<String>,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let deterministic = deterministic.unwrap_or(self.deterministic());
+        let path = self.path.clone();
+        let written = out.clone();
+        py.detach(|| {
+            limbs_cli::record_model(
+                &path,
+                scenario.as_deref(),
+                &overrides,
+                deterministic,
+                seed,
+                steps,
+                &out,
+                html.as_deref(),
+            )
+        })
+        .map_err(|e| PyValueError::new_err(format!("{e:#}")))?;
+        if written.ends_with(".html") {
+            return Ok(py.None().into_bound(py));
+        }
+        py.import("limbs.recording")?
+            .getattr("Recording")?
+            .call1((written,))
+    }
 }

@@ -14,6 +14,8 @@
 //! written.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
@@ -31,6 +33,21 @@ use crate::rollout::Collector;
 use crate::run_folder::{self, RunLock};
 use crate::{io_err, ppo, TrainError};
 
+/// Called after every update with its logged row, and the evaluation's row when the update
+/// ended with one (on the training loop's thread, before the update's checkpoint is written).
+/// What a notebook plots and a tuner reports; it cannot change the run.
+#[derive(Clone)]
+pub struct UpdateObserver(pub Arc<ObserveUpdate>);
+
+/// What an [`UpdateObserver`] calls: the update's logged row, its evaluation's row if any.
+pub type ObserveUpdate = dyn Fn(&UpdateRow, Option<&EvalRow>) + Send + Sync;
+
+impl std::fmt::Debug for UpdateObserver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("UpdateObserver")
+    }
+}
+
 /// Options that are not part of the config.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -44,8 +61,14 @@ pub struct RunOptions {
     pub progress: bool,
     /// Stop (after checkpointing) once this many updates are done in total, as if killed
     /// there; the learning-rate schedule still follows `total_steps`. For tests and for
-    /// splitting a run into sessions.
+    /// splitting a run into parts.
     pub stop_after_updates: Option<usize>,
+    /// Once set (by another thread: a Ctrl-C handler, a notebook's stop button), the run
+    /// stops at the end of the update under way, with a checkpoint there, as
+    /// `stop_after_updates` stops it: `resume` continues it exactly.
+    pub stop: Option<Arc<AtomicBool>>,
+    /// Told of every update.
+    pub observer: Option<UpdateObserver>,
 }
 
 /// What a finished run reports.
@@ -65,6 +88,9 @@ pub struct RunSummary {
     /// The run was already finished: nothing was trained (a missing or unreadable
     /// `final.safetensors` was written again from the last checkpoint).
     pub already_finished: bool,
+    /// The run stopped before `total_steps` (`stop_after_updates` or `stop`), with a
+    /// checkpoint that `resume` continues.
+    pub stopped_early: bool,
 }
 
 fn git_revision() -> String {
@@ -242,6 +268,7 @@ fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, T
         elapsed_s: loaded.meta.elapsed_s,
         final_eval: last_logged_eval(dir)?,
         already_finished: true,
+        stopped_early: false,
     })
 }
 
@@ -409,6 +436,11 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         .stop_after_updates
         .unwrap_or(num_updates)
         .min(num_updates);
+    let stop_requested = || {
+        opts.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+    };
     // The arenas' pool (none with one thread) runs the whole loop: the rollout steps on it
     // and the update's shards fork on it, so the process has exactly `env.threads` busy
     // threads. The same results either way.
@@ -498,7 +530,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                 .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
                 .sum::<f64>()
                 / (envs.len() * n) as f64;
-            log.write(&UpdateRow {
+            let logged = UpdateRow {
                 global_step,
                 update,
                 sps,
@@ -519,7 +551,8 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                     .explained_variance
                     .is_finite()
                     .then_some(stats.explained_variance),
-            })?;
+            };
+            log.write(&logged)?;
             bar.set_position(global_step as u64);
             bar.set_message(format!(
                 "{sps:.0} SPS  step reward {raw_reward:.3}  eval {:.3}",
@@ -534,7 +567,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                 CheckpointMeta::of_run(&cfg, &env_cfg, update, global_step, elapsed_s, collector)
             };
             let last = update == num_updates;
-            let stopping = update == stop_at;
+            let mut evaluated = None;
             if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
                 let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
                 eval_log.write(&row)?;
@@ -543,8 +576,14 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                     let meta = meta_now(&collector);
                     save_weights(&dir.join("best.safetensors"), &policy, &collector, &meta)?;
                 }
+                evaluated = Some(row.clone());
                 last_eval = Some(row);
             }
+            if let Some(observer) = &opts.observer {
+                (observer.0)(&logged, evaluated.as_ref());
+            }
+            // After the observer: a stop it asks for takes effect at this update.
+            let stopping = update == stop_at || stop_requested();
             if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0)
             {
                 let meta = meta_now(&collector);
@@ -565,6 +604,9 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
                     save_weights(&dir.join("final.safetensors"), &policy, &collector, &meta)?;
                 }
             }
+            if stopping {
+                break;
+            }
         }
         Ok(())
     };
@@ -581,6 +623,7 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
         final_eval: last_eval,
         already_finished: false,
+        stopped_early: update < num_updates,
     })
 }
 

@@ -39,6 +39,7 @@ fn opts(runs: &Path) -> RunOptions {
         overwrite: false,
         progress: false,
         stop_after_updates: None,
+        ..RunOptions::default()
     }
 }
 

@@ -4,7 +4,11 @@
 use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
 use limbs_sim::{evaluate, EvalSpec, OBS_DIM};
 use limbs_train::load_model;
-use limbs_train::trainer::{eval_seed, resume, train, RunOptions};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use limbs_train::metrics::{read_eval_log, read_update_log, EvalRow, UpdateRow};
+use limbs_train::trainer::{eval_seed, resume, train, RunOptions, UpdateObserver};
 use limbs_train::TrainConfig;
 
 /// One limb that should learn to stand on its end: 100-step episodes, 40,960 env steps.
@@ -32,6 +36,7 @@ fn opts(dir: &std::path::Path) -> RunOptions {
         overwrite: false,
         progress: false,
         stop_after_updates: None,
+        ..RunOptions::default()
     }
 }
 
@@ -214,6 +219,52 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     }
     let cmd = std::fs::read_to_string(tmp.join("split/command.txt")).unwrap();
     assert!(cmd.contains("resumed at update 3"), "{cmd}");
+
+    // A stop asked for from outside the loop (here by the observer, at update 2) ends the
+    // run there with a checkpoint; the observer was told of every update with the logged
+    // row and its evaluation; resumed, the run ends as the one left alone.
+    let stop = Arc::new(AtomicBool::new(false));
+    type Told = Vec<(UpdateRow, Option<EvalRow>)>;
+    let seen: Arc<Mutex<Told>> = Arc::default();
+    let (flag, told) = (stop.clone(), seen.clone());
+    let observed = RunOptions {
+        stop: Some(stop),
+        observer: Some(UpdateObserver(Arc::new(move |row, eval| {
+            told.lock().unwrap().push((row.clone(), eval.cloned()));
+            if row.update == 2 {
+                flag.store(true, Ordering::Relaxed);
+            }
+        }))),
+        ..opts(&tmp)
+    };
+    let asked = TrainConfig {
+        name: "asked".into(),
+        ..split
+    };
+    let s = train(asked.clone(), &observed).unwrap();
+    assert!(s.stopped_early && s.global_step == 2 * 256, "{s:?}");
+    assert!(!tmp.join("asked/final.safetensors").exists());
+    let logged = read_update_log(&tmp.join("asked/metrics.jsonl")).unwrap();
+    let told: Vec<_> = seen.lock().unwrap().clone();
+    assert_eq!(
+        told.iter().map(|(r, _)| r.clone()).collect::<Vec<_>>(),
+        logged
+    );
+    let evals = read_eval_log(&tmp.join("asked/eval.jsonl")).unwrap();
+    assert_eq!(
+        told[1].1.as_ref(),
+        evals.first(),
+        "update 2 ended with an evaluation"
+    );
+    assert!(told[0].1.is_none());
+    let done = resume(&tmp.join(&asked.name), &opts(&tmp)).unwrap();
+    assert!(!done.stopped_early);
+    assert_eq!(rows("whole", "metrics"), rows("asked", "metrics"));
+    let wc = load_model(&tmp.join("asked")).unwrap();
+    assert!(
+        ta.iter().zip(&weights(&wc)).all(|(x, y)| x.data == y.data),
+        "final weights differ after a stop asked for"
+    );
     std::fs::remove_dir_all(&tmp).ok();
 }
 
