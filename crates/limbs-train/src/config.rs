@@ -83,6 +83,26 @@ fn f32_or_inf_if_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f32, D::
     Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::INFINITY))
 }
 
+impl PpoConfig {
+    /// The learning rate and the hyper-parameters of update `update` (1-based) of
+    /// `num_updates`: with `lr_decay` the rate, with `ent_coef_decay` the entropy
+    /// coefficient, falls linearly from its value at the first update towards 0 after the
+    /// last (`1 - (update - 1) / num_updates` of it).
+    pub fn scheduled(&self, update: usize, num_updates: usize) -> (f64, PpoConfig) {
+        let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
+        let lr = if self.lr_decay {
+            self.lr * frac
+        } else {
+            self.lr
+        };
+        let mut at = self.clone();
+        if self.ent_coef_decay {
+            at.ent_coef = self.ent_coef * frac;
+        }
+        (lr, at)
+    }
+}
+
 impl Default for PpoConfig {
     fn default() -> Self {
         Self {

@@ -7,6 +7,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use limbs_sim::config::Task;
+use limbs_sim::{Env, EpisodeStats};
+
+use crate::ppo::UpdateStats;
 use crate::{io_err, TrainError};
 
 /// A number logged as `null` (serde_json writes NaN so) reads back as NaN, so that a log
@@ -65,6 +69,115 @@ pub struct UpdateRow {
     pub clipfrac: f64,
     /// Explained variance of the values (null when the returns have no variance).
     pub explained_variance: Option<f64>,
+}
+
+/// Means over the episodes that finished during one update's rollout (`None` when none did).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EpisodeMeans {
+    /// Mean score (the task's units: metres of height or of distance).
+    pub score: Option<f64>,
+    /// Mean score in limb lengths.
+    pub normalized_score: Option<f64>,
+    /// Mean length (steps).
+    pub length: Option<f64>,
+}
+
+impl EpisodeMeans {
+    /// The means of `finished`, normalised for `(task, limb length in m)`.
+    pub fn of(finished: &[EpisodeStats], (task, limb_length): (Task, f32)) -> Self {
+        if finished.is_empty() {
+            return Self::default();
+        }
+        let k = finished.len() as f64;
+        let mean = |f: &dyn Fn(&EpisodeStats) -> f64| Some(finished.iter().map(f).sum::<f64>() / k);
+        EpisodeMeans {
+            score: mean(&|s| s.score),
+            normalized_score: mean(&|s| s.normalized_score(task, limb_length)),
+            length: mean(&|s| s.length as f64),
+        }
+    }
+}
+
+/// The arenas at the end of one update's rollout: assemblies and rewards.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArenaMeans {
+    /// Mean over the arenas of their episode's mean assembly size (limbs per assembly).
+    pub mean_assembly_size: f64,
+    /// The largest assembly of any arena's episode so far.
+    pub max_assembly_size: f64,
+    /// Entry `k - 1`: the fraction of all arenas' limbs in an assembly of `k` limbs.
+    pub limbs_by_assembly_size: Vec<f64>,
+    /// Mean reward per limb of the last step (raw, before scaling).
+    pub mean_step_reward: f64,
+}
+
+impl ArenaMeans {
+    /// The means over `arenas` (at least one, all with the same limb count).
+    pub fn of(arenas: &[Env]) -> Self {
+        let e = arenas.len() as f64;
+        let n = arenas.first().map_or(0, |a| a.rewards().len());
+        let mean_assembly_size = arenas
+            .iter()
+            .map(|a| a.episode_stats().mean_assembly_size as f64)
+            .sum::<f64>()
+            / e;
+        let max_assembly_size = arenas
+            .iter()
+            .map(|a| a.episode_stats().max_assembly_size)
+            .max()
+            .unwrap_or(0) as f64;
+        let mut by_size = vec![0.0; n];
+        for a in arenas {
+            a.graph().count_limbs_by_assembly_size(&mut by_size);
+        }
+        let rows = (arenas.len() * n) as f64;
+        by_size.iter_mut().for_each(|c| *c /= rows);
+        let mean_step_reward = arenas
+            .iter()
+            .map(|a| a.rewards().iter().map(|&r| r as f64).sum::<f64>())
+            .sum::<f64>()
+            / rows;
+        ArenaMeans {
+            mean_assembly_size,
+            max_assembly_size,
+            limbs_by_assembly_size: by_size,
+            mean_step_reward,
+        }
+    }
+}
+
+impl UpdateRow {
+    /// The row of update `update` (`global_step` env steps so far, `sps` env steps per
+    /// second, learning rate `lr`): its finished episodes, its arenas and its PPO stats.
+    pub fn of_update(
+        (global_step, update, sps, lr): (usize, usize, f64, f64),
+        episodes: &EpisodeMeans,
+        arenas: ArenaMeans,
+        stats: &UpdateStats,
+    ) -> Self {
+        UpdateRow {
+            global_step,
+            update,
+            sps,
+            episodic_score: episodes.score,
+            episodic_normalized_score: episodes.normalized_score,
+            episodic_length: episodes.length,
+            mean_assembly_size: arenas.mean_assembly_size,
+            max_assembly_size: arenas.max_assembly_size,
+            limbs_by_assembly_size: arenas.limbs_by_assembly_size,
+            mean_step_reward: arenas.mean_step_reward,
+            learning_rate: lr,
+            policy_loss: stats.policy_loss,
+            value_loss: stats.value_loss,
+            entropy: stats.entropy,
+            approx_kl: stats.approx_kl,
+            clipfrac: stats.clipfrac,
+            explained_variance: stats
+                .explained_variance
+                .is_finite()
+                .then_some(stats.explained_variance),
+        }
+    }
 }
 
 /// One row per evaluation.

@@ -12,6 +12,7 @@ use limbs_policy::{FlatPolicy, Workspace};
 use limbs_sim::OBS_DIM;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::config::{AdvantageMode, PpoConfig};
 use crate::gae::gae;
@@ -24,7 +25,6 @@ use crate::rollout::Rollout;
 /// update has) and summed in shard order, so that a run gives the same result bit for bit
 /// for any thread count.
 pub const SHARDS: usize = 2;
-const _: () = assert!(SHARDS == 2, "the update forks one pair of shards");
 
 /// Means over one update, logged with CleanRL's names.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
@@ -150,31 +150,25 @@ pub fn per_limb_advantages(ro: &Rollout, cfg: &PpoConfig) -> crate::gae::Advanta
     )
 }
 
-/// Runs `a` and `b`, under `rayon::join` on the current pool when `parallel`.
-fn both(parallel: bool, a: impl FnOnce() + Send, b: impl FnOnce() + Send) {
-    if parallel {
-        rayon::join(a, b);
-    } else {
-        a();
-        b();
-    }
+/// What the PPO loss fits on a rollout: per limb row, its advantage (as the config's mode
+/// and normalisation say) and its return, and how well the rollout's values explained the
+/// returns.
+pub struct PpoTargets {
+    /// Advantage of every limb row (joint mode: each step's one advantage, on all its limbs).
+    pub advantages: Vec<f32>,
+    /// Per-limb GAE return of every limb row.
+    pub returns: Vec<f32>,
+    /// `1 − Var(R − V) / Var(R)` (NaN when the returns have no variance).
+    pub explained_variance: f64,
 }
 
-/// Runs the PPO epochs on `ro`, updating `policy` and `optim`; returns the stats. `pool`
-/// runs the shards of each minibatch in parallel (the result is the same without it).
-pub fn update(
-    policy: &mut FlatPolicy,
-    optim: &mut RmsProp,
-    ro: &Rollout,
-    cfg: &PpoConfig,
-    lr: f64,
-    rng: &mut ChaCha8Rng,
-    pool: Option<&rayon::ThreadPool>,
-) -> UpdateStats {
-    let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
+/// The advantages and returns of `ro` under `cfg` (GAE per limb or per environment,
+/// normalised when `cfg.normalize_advantages`).
+pub fn targets(ro: &Rollout, cfg: &PpoConfig) -> PpoTargets {
+    let n = ro.limbs;
     let per_limb = per_limb_advantages(ro, cfg);
     let mut adv = match cfg.advantages {
-        AdvantageMode::PerLimb => per_limb.advantages.clone(),
+        AdvantageMode::PerLimb => per_limb.advantages,
         AdvantageMode::Joint => {
             // One stream per environment: summed rewards and values.
             let sum =
@@ -202,7 +196,7 @@ pub fn update(
         adv.iter_mut()
             .for_each(|a| *a = ((*a as f64 - m) / (s + 1e-8)) as f32);
     }
-    let returns = &per_limb.returns;
+    let returns = per_limb.returns;
     let explained_variance = {
         let m = returns.iter().map(|&r| r as f64).sum::<f64>() / returns.len() as f64;
         let var_r = returns.iter().map(|&r| (r as f64 - m).powi(2)).sum::<f64>();
@@ -217,7 +211,45 @@ pub fn update(
             f64::NAN
         }
     };
+    PpoTargets {
+        advantages: adv,
+        returns,
+        explained_variance,
+    }
+}
 
+/// Runs `run(k, shard)` for every shard, on the current pool's threads when `parallel`.
+fn each_shard(parallel: bool, shards: &mut [Shard], run: impl Fn(usize, &mut Shard) + Sync) {
+    if parallel {
+        shards
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(k, s)| run(k, s));
+    } else {
+        for (k, s) in shards.iter_mut().enumerate() {
+            run(k, s);
+        }
+    }
+}
+
+/// Runs the PPO epochs on `ro`, updating `policy` and `optim`; returns the stats. `pool`
+/// runs the shards of each minibatch in parallel (the result is the same without it).
+pub fn update(
+    policy: &mut FlatPolicy,
+    optim: &mut RmsProp,
+    ro: &Rollout,
+    cfg: &PpoConfig,
+    lr: f64,
+    rng: &mut ChaCha8Rng,
+    pool: Option<&rayon::ThreadPool>,
+) -> UpdateStats {
+    let (t_steps, e, n) = (ro.steps, ro.envs, ro.limbs);
+    let PpoTargets {
+        advantages: adv,
+        returns,
+        explained_variance,
+    } = targets(ro, cfg);
+    let returns = &returns;
     let steps_total = t_steps * e; // environment steps in the rollout
     let mb_steps = (steps_total / cfg.minibatches).max(1);
     let mut order: Vec<usize> = (0..steps_total).collect();
@@ -259,12 +291,7 @@ pub fn update(
                         s.sums = LossSums::default();
                     }
                 };
-                let (first, second) = shards.split_at_mut(1);
-                both(
-                    parallel,
-                    || run(0, &mut first[0]),
-                    || run(1, &mut second[0]),
-                );
+                each_shard(parallel, &mut shards, run);
                 // Sum in shard order: the same bits whatever ran where.
                 let mut d_log_std = shards[0].d_log_std;
                 let mut sums = shards[0].sums;

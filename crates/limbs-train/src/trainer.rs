@@ -25,8 +25,8 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta};
-use crate::config::{PpoConfig, TrainConfig};
-use crate::metrics::{EvalRow, Log, UpdateRow};
+use crate::config::TrainConfig;
+use crate::metrics::{ArenaMeans, EpisodeMeans, EvalRow, Log, UpdateRow};
 use crate::optim::RmsProp;
 use crate::reward_scale::RewardScaler;
 use crate::rollout::Collector;
@@ -272,338 +272,33 @@ fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, T
     })
 }
 
-/// The run itself: from `start`, in the folder `lock` holds.
+/// The run itself, read top to bottom: from `start`, in the folder `lock` holds, repeat
+/// collect → optimise → log → evaluate → checkpoint until the run's end or its stop.
 fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, TrainError> {
-    let dir = lock.dir().to_path_buf();
-    let resumed = matches!(start, Start::Resumed(_));
-    let (cfg, env_cfg) = match &start {
-        Start::Fresh(c, e) => ((**c).clone(), (**e).clone()),
-        Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
+    let mut run = match Run::open(start, lock.dir(), opts)? {
+        Opened::Finished(summary) => return Ok(*summary),
+        Opened::Ready(run) => run,
     };
-    let eval_cfg = cfg.eval_env_config(&env_cfg)?;
-    let n = env_cfg.episode.num_limbs;
-    let ckpt_path = dir.join("checkpoint.safetensors");
-
-    // ---- state: fresh or resumed ----
-    let steps_per_env = cfg.ppo.steps_per_update / cfg.env.num_envs;
-    let steps_per_update = steps_per_env * cfg.env.num_envs;
-    let num_updates = cfg.total_steps / steps_per_update;
-    let mut resume_state = None;
-    let mut saved_optimizer = None;
-    let (mut policy, obs_rms, reward_scaler, mut update, mut global_step, elapsed0) = match start {
-        Start::Resumed(loaded) => {
-            if loaded.meta.update >= num_updates {
-                return finish_again(&dir, &loaded);
-            }
-            let loaded = *loaded;
-            saved_optimizer = loaded.optimizer.map(|o| (o, loaded.policy.clone()));
-            resume_state = loaded.resume;
-            let m = loaded.meta;
-            // Rows logged after the checkpoint are redone by the resumed run.
-            crate::metrics::truncate_after(&dir, "metrics", m.global_step)?;
-            crate::metrics::truncate_after(&dir, "eval", m.global_step)?;
-            (
-                FlatPolicy::from_policy(&loaded.policy),
-                loaded.obs_rms,
-                m.reward_scaler,
-                m.update,
-                m.global_step,
-                m.elapsed_s,
-            )
-        }
-        Start::Fresh(..) => {
-            let path = dir.join("config.toml");
-            limbs_sim::files::write_bytes_atomic(&path, cfg.to_toml_string().as_bytes())
-                .map_err(|e| io_err(&path, e))?;
-            let policy = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
-            let rows = cfg.env.num_envs * n;
-            (
-                FlatPolicy::from_policy(&policy),
-                RunningMeanStd::new(OBS_DIM),
-                RewardScaler::new(rows, cfg.ppo.gamma),
-                0,
-                0,
-                0.0,
-            )
-        }
-    };
-    let mut last_checkpoint = (update > 0).then_some(update);
-    let cmd = format!(
-        "{}\ngit revision: {} (binary built from {})\n",
-        opts.command_line,
-        git_revision(),
-        env!("LIMBS_BUILD_REVISION")
-    );
-    // A resumed run appends its command to the original one.
-    let cmd_path = dir.join("command.txt");
-    let cmd = match (resumed, crate::read_config_text(&cmd_path)) {
-        (true, Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
-        _ => cmd,
-    };
-    limbs_sim::files::write_bytes_atomic(&cmd_path, cmd.as_bytes())
-        .map_err(|e| io_err(&cmd_path, e))?;
-    // Streams derived from (seed, update) so that a resumed run is reproducible too.
-    let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
-    let envs = VecEnv::new(
-        env_cfg.clone(),
-        cfg.env.num_envs,
-        stream_seed,
-        cfg.env.threads,
-    )?
-    .with_linger(ROLLOUT_LINGER);
-    let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
-    if let Some((saved, burn_policy)) = &saved_optimizer {
-        checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
-    }
-    let mut agent = Agent::new(policy.clone(), obs_rms, ActionMode::Sampled);
-    agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
-    let mut collector = Collector::new(
-        envs,
-        agent,
-        reward_scaler,
-        cfg.ppo.scale_rewards,
-        cfg.ppo.gamma as f32,
-    );
-    let mut shuffle_rng = ChaCha8Rng::seed_from_u64(stream_seed ^ 0xBA7C);
-    match &resume_state {
-        // Exact: rebuild every arena's current episode and restore the random streams.
-        Some(r) => {
-            collector.restore(&r.collector)?;
-            shuffle_rng = r.shuffle_rng.to_rng();
-        }
-        None if resumed => eprintln!(
-            "note: {} holds no arena state (older format); the resumed run starts fresh episodes",
-            ckpt_path.display()
-        ),
-        None => {}
-    }
-    let mut log = Log::open(&dir, "metrics")?;
-    // Read after the resume truncated the log to the checkpoint: an evaluation redone by the
-    // resumed run scores what it scored before (the run is deterministic), so it writes the
-    // same `best.safetensors` again.
-    let mut best_score = best_logged_score(&dir)?;
-    let mut eval_log = Log::open(&dir, "eval")?;
-
-    let bar = if opts.progress {
-        let b = ProgressBar::new(cfg.total_steps as u64);
-        b.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
-                .expect("template"),
-        );
-        b.set_position(global_step as u64);
-        b
-    } else {
-        ProgressBar::hidden()
-    };
-    let start = Instant::now();
-    let start_step = global_step;
-    let mut last_eval = None;
-    let eval_mode = if cfg.eval.deterministic {
-        ActionMode::Deterministic
-    } else {
-        ActionMode::Sampled
-    };
-    let run_eval = |policy: FlatPolicy,
-                    obs_rms: &RunningMeanStd,
-                    global_step: usize|
-     -> Result<EvalRow, TrainError> {
-        let mut agent = Agent::new(policy, obs_rms.clone(), eval_mode);
-        let spec = EvalSpec {
-            episodes: cfg.eval.episodes,
-            steps: cfg.eval.steps,
-            seed: eval_seed(&cfg),
-        };
-        let r = evaluate(&mut agent, &eval_cfg, spec)?;
-        if r.unstable > 0 {
-            eprintln!(
-                "warning: {} of {} evaluation episodes at step {global_step} ended unstable (the guard rails fired)",
-                r.unstable, spec.episodes
-            );
-        }
-        let s = r.summary();
-        Ok(EvalRow {
-            unstable_episodes: r.unstable,
-            global_step,
-            score_mean: s.score_mean,
-            score_std: s.score_std,
-            normalized_mean: s.normalized_mean,
-            normalized_std: s.normalized_std,
-            mean_assembly_size: s.mean_assembly_size,
-        })
-    };
-
     let stop_at = opts
         .stop_after_updates
-        .unwrap_or(num_updates)
-        .min(num_updates);
-    let stop_requested = || {
-        opts.stop
-            .as_ref()
-            .is_some_and(|s| s.load(Ordering::Relaxed))
-    };
+        .unwrap_or(run.num_updates)
+        .min(run.num_updates);
     // The arenas' pool (none with one thread) runs the whole loop: the rollout steps on it
     // and the update's shards fork on it, so the process has exactly `env.threads` busy
     // threads. The same results either way.
-    let pool = collector.envs.thread_pool();
+    let pool = run.collector.envs.thread_pool();
     let mut train_loop = || -> Result<(), TrainError> {
-        while update < stop_at {
-            update += 1;
-            // ---- collect ----
-            collector.agent.set_parameters(&policy.values);
-            let ro = collector.collect(steps_per_env)?;
-            global_step += steps_per_update;
-            // ---- optimise ----
-            let frac = 1.0 - (update - 1) as f64 / num_updates as f64;
-            let lr = if cfg.ppo.lr_decay {
-                cfg.ppo.lr * frac
-            } else {
-                cfg.ppo.lr
-            };
-            let decayed;
-            let ppo_cfg = if cfg.ppo.ent_coef_decay {
-                decayed = PpoConfig {
-                    ent_coef: cfg.ppo.ent_coef * frac,
-                    ..cfg.ppo.clone()
-                };
-                &decayed
-            } else {
-                &cfg.ppo
-            };
-            let stats = ppo::update(
-                &mut policy,
-                &mut optim,
-                &ro,
-                ppo_cfg,
-                lr,
-                &mut shuffle_rng,
-                pool.as_deref(),
-            );
-            // ---- stop a diverged run before anything of it is written ----
-            if let Some(what) = divergence(&stats, &policy) {
-                bar.finish_and_clear();
-                return Err(TrainError::Diverged {
-                    update,
-                    what,
-                    last_checkpoint,
-                });
-            }
-            // ---- log ----
-            let elapsed = start.elapsed().as_secs_f64();
-            let sps = (global_step - start_step) as f64 / elapsed.max(1e-9);
-            let (score, norm, len) = if ro.finished.is_empty() {
-                (None, None, None)
-            } else {
-                let k = ro.finished.len() as f64;
-                (
-                    Some(ro.finished.iter().map(|s| s.score).sum::<f64>() / k),
-                    Some(
-                        ro.finished
-                            .iter()
-                            .map(|s| s.normalized_score(env_cfg.task, env_cfg.limb.length))
-                            .sum::<f64>()
-                            / k,
-                    ),
-                    Some(ro.finished.iter().map(|s| s.length as f64).sum::<f64>() / k),
-                )
-            };
-            collector.recycle(ro);
-            let envs = collector.envs.envs();
-            let mean_size = envs
-                .iter()
-                .map(|e| e.episode_stats().mean_assembly_size as f64)
-                .sum::<f64>()
-                / envs.len() as f64;
-            let max_size = envs
-                .iter()
-                .map(|e| e.episode_stats().max_assembly_size)
-                .max()
-                .unwrap_or(0) as f64;
-            let mut by_size = vec![0.0; n];
-            for e in envs {
-                e.graph().count_limbs_by_assembly_size(&mut by_size);
-            }
-            by_size
-                .iter_mut()
-                .for_each(|c| *c /= (envs.len() * n) as f64);
-            let raw_reward = envs
-                .iter()
-                .map(|e| e.rewards().iter().map(|&r| r as f64).sum::<f64>())
-                .sum::<f64>()
-                / (envs.len() * n) as f64;
-            let logged = UpdateRow {
-                global_step,
-                update,
-                sps,
-                episodic_score: score,
-                episodic_normalized_score: norm,
-                episodic_length: len,
-                mean_assembly_size: mean_size,
-                max_assembly_size: max_size,
-                limbs_by_assembly_size: by_size,
-                mean_step_reward: raw_reward,
-                learning_rate: lr,
-                policy_loss: stats.policy_loss,
-                value_loss: stats.value_loss,
-                entropy: stats.entropy,
-                approx_kl: stats.approx_kl,
-                clipfrac: stats.clipfrac,
-                explained_variance: stats
-                    .explained_variance
-                    .is_finite()
-                    .then_some(stats.explained_variance),
-            };
-            log.write(&logged)?;
-            bar.set_position(global_step as u64);
-            bar.set_message(format!(
-                "{sps:.0} SPS  step reward {raw_reward:.3}  eval {:.3}",
-                last_eval
-                    .as_ref()
-                    .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
-            ));
-            // ---- evaluate and checkpoint ----
-            // What a file written now records of the run (its clock read when it is written).
-            let meta_now = |collector: &Collector| {
-                let elapsed_s = elapsed0 + start.elapsed().as_secs_f64();
-                CheckpointMeta::of_run(&cfg, &env_cfg, update, global_step, elapsed_s, collector)
-            };
-            let last = update == num_updates;
-            let mut evaluated = None;
-            if last || (cfg.eval.every_updates > 0 && update % cfg.eval.every_updates == 0) {
-                let row = run_eval(policy.clone(), collector.agent.obs_rms(), global_step)?;
-                eval_log.write(&row)?;
-                if row.score_mean > best_score {
-                    best_score = row.score_mean;
-                    let meta = meta_now(&collector);
-                    save_weights(&dir.join("best.safetensors"), &policy, &collector, &meta)?;
-                }
-                evaluated = Some(row.clone());
-                last_eval = Some(row);
-            }
+        while run.update < stop_at {
+            let rollout = run.collect()?;
+            let (stats, lr) = run.optimise(&rollout, pool.as_deref())?;
+            let logged = run.log(rollout, &stats, lr)?;
+            let evaluated = run.evaluate_if_due()?;
             if let Some(observer) = &opts.observer {
                 (observer.0)(&logged, evaluated.as_ref());
             }
             // After the observer: a stop it asks for takes effect at this update.
-            let stopping = update == stop_at || stop_requested();
-            if last || stopping || (cfg.checkpoint_every > 0 && update % cfg.checkpoint_every == 0)
-            {
-                let meta = meta_now(&collector);
-                let resume = checkpoint::ResumeState {
-                    collector: collector.state(),
-                    shuffle_rng: limbs_sim::RngState::of(&shuffle_rng),
-                };
-                checkpoint::save(
-                    &ckpt_path,
-                    &policy,
-                    Some(&optim),
-                    collector.agent.obs_rms(),
-                    &meta,
-                    Some(&resume),
-                )?;
-                last_checkpoint = Some(update);
-                if last {
-                    save_weights(&dir.join("final.safetensors"), &policy, &collector, &meta)?;
-                }
-            }
+            let stopping = run.update == stop_at || opts.stop_requested();
+            run.checkpoint_if_due(stopping)?;
             if stopping {
                 break;
             }
@@ -614,17 +309,399 @@ fn run(start: Start, lock: RunLock, opts: &RunOptions) -> Result<RunSummary, Tra
         Some(pool) => pool.install(train_loop)?,
         None => train_loop()?,
     }
-    bar.finish_and_clear();
+    run.bar.finish_and_clear();
     drop(lock);
-    Ok(RunSummary {
-        dir,
-        config: cfg.clone(),
-        global_step,
-        elapsed_s: elapsed0 + start.elapsed().as_secs_f64(),
-        final_eval: last_eval,
-        already_finished: false,
-        stopped_early: update < num_updates,
-    })
+    Ok(run.summary())
+}
+
+impl RunOptions {
+    /// Whether [`RunOptions::stop`] is set.
+    fn stop_requested(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(Ordering::Relaxed))
+    }
+}
+
+/// What opening a run folder gives: a run to train, or a finished one's summary.
+enum Opened {
+    /// The run was already finished (its `final.safetensors` rewritten if need be).
+    Finished(Box<RunSummary>),
+    /// A run ready for its next update.
+    Ready(Box<Run>),
+}
+
+/// Everything a run carries from one update to the next.
+struct Run {
+    dir: PathBuf,
+    cfg: TrainConfig,
+    /// The training arena.
+    env_cfg: limbs_sim::EnvConfig,
+    /// The periodic evaluations' arena.
+    eval_cfg: limbs_sim::EnvConfig,
+    policy: FlatPolicy,
+    optim: RmsProp,
+    collector: Collector,
+    shuffle_rng: ChaCha8Rng,
+    log: Log,
+    eval_log: Log,
+    bar: ProgressBar,
+    /// Updates done so far (the one under way counted once `collect` starts it).
+    update: usize,
+    num_updates: usize,
+    /// Steps each arena takes per update, and all arenas' together.
+    steps_per_env: usize,
+    steps_per_update: usize,
+    global_step: usize,
+    /// Training seconds before this process's part, the clock of this part, and the env
+    /// step it started at.
+    elapsed0: f64,
+    start: Instant,
+    start_step: usize,
+    /// The highest mean evaluation score so far (`best.safetensors`).
+    best_score: f64,
+    last_eval: Option<EvalRow>,
+    last_checkpoint: Option<usize>,
+}
+
+impl Run {
+    /// Sets up the run in `dir` from `start`: its state (fresh, or the checkpoint's), its
+    /// `config.toml` and `command.txt`, the arenas, the optimiser, the logs.
+    fn open(start: Start, dir: &Path, opts: &RunOptions) -> Result<Opened, TrainError> {
+        let dir = dir.to_path_buf();
+        let resumed = matches!(start, Start::Resumed(_));
+        let (cfg, env_cfg) = match &start {
+            Start::Fresh(c, e) => ((**c).clone(), (**e).clone()),
+            Start::Resumed(l) => (l.meta.config.clone(), l.training_scenario()?),
+        };
+        let eval_cfg = cfg.eval_env_config(&env_cfg)?;
+        let n = env_cfg.episode.num_limbs;
+        let ckpt_path = dir.join("checkpoint.safetensors");
+        let steps_per_env = cfg.ppo.steps_per_update / cfg.env.num_envs;
+        let steps_per_update = steps_per_env * cfg.env.num_envs;
+        let num_updates = cfg.total_steps / steps_per_update;
+
+        // ---- state: fresh or resumed ----
+        let mut resume_state = None;
+        let mut saved_optimizer = None;
+        let (policy, obs_rms, reward_scaler, update, global_step, elapsed0) = match start {
+            Start::Resumed(loaded) => {
+                if loaded.meta.update >= num_updates {
+                    return Ok(Opened::Finished(Box::new(finish_again(&dir, &loaded)?)));
+                }
+                let loaded = *loaded;
+                saved_optimizer = loaded.optimizer.map(|o| (o, loaded.policy.clone()));
+                resume_state = loaded.resume;
+                let m = loaded.meta;
+                // Rows logged after the checkpoint are redone by the resumed run.
+                crate::metrics::truncate_after(&dir, "metrics", m.global_step)?;
+                crate::metrics::truncate_after(&dir, "eval", m.global_step)?;
+                (
+                    FlatPolicy::from_policy(&loaded.policy),
+                    loaded.obs_rms,
+                    m.reward_scaler,
+                    m.update,
+                    m.global_step,
+                    m.elapsed_s,
+                )
+            }
+            Start::Fresh(..) => {
+                let path = dir.join("config.toml");
+                limbs_sim::files::write_bytes_atomic(&path, cfg.to_toml_string().as_bytes())
+                    .map_err(|e| io_err(&path, e))?;
+                let policy =
+                    Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
+                let rows = cfg.env.num_envs * n;
+                (
+                    FlatPolicy::from_policy(&policy),
+                    RunningMeanStd::new(OBS_DIM),
+                    RewardScaler::new(rows, cfg.ppo.gamma),
+                    0,
+                    0,
+                    0.0,
+                )
+            }
+        };
+        write_command(&dir, opts, resumed, update)?;
+        // Streams derived from (seed, update) so that a resumed run is reproducible too.
+        let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
+        let envs = VecEnv::new(
+            env_cfg.clone(),
+            cfg.env.num_envs,
+            stream_seed,
+            cfg.env.threads,
+        )?
+        .with_linger(ROLLOUT_LINGER);
+        let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
+        if let Some((saved, burn_policy)) = &saved_optimizer {
+            checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
+        }
+        let mut agent = Agent::new(policy.clone(), obs_rms, ActionMode::Sampled);
+        agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
+        let mut collector = Collector::new(
+            envs,
+            agent,
+            reward_scaler,
+            cfg.ppo.scale_rewards,
+            cfg.ppo.gamma as f32,
+        );
+        let mut shuffle_rng = ChaCha8Rng::seed_from_u64(stream_seed ^ 0xBA7C);
+        match &resume_state {
+            // Exact: rebuild every arena's current episode and restore the random streams.
+            Some(r) => {
+                collector.restore(&r.collector)?;
+                shuffle_rng = r.shuffle_rng.to_rng();
+            }
+            None if resumed => eprintln!(
+                "note: {} holds no arena state (older format); the resumed run starts fresh episodes",
+                ckpt_path.display()
+            ),
+            None => {}
+        }
+        let log = Log::open(&dir, "metrics")?;
+        // Read after the resume truncated the log to the checkpoint: an evaluation redone by
+        // the resumed run scores what it scored before (the run is deterministic), so it
+        // writes the same `best.safetensors` again.
+        let best_score = best_logged_score(&dir)?;
+        let eval_log = Log::open(&dir, "eval")?;
+        let bar = progress_bar(opts.progress, cfg.total_steps, global_step);
+        Ok(Opened::Ready(Box::new(Run {
+            dir,
+            env_cfg,
+            eval_cfg,
+            policy,
+            optim,
+            collector,
+            shuffle_rng,
+            log,
+            eval_log,
+            bar,
+            update,
+            num_updates,
+            steps_per_env,
+            steps_per_update,
+            global_step,
+            elapsed0,
+            start: Instant::now(),
+            start_step: global_step,
+            best_score,
+            last_eval: None,
+            last_checkpoint: (update > 0).then_some(update),
+            cfg,
+        })))
+    }
+
+    /// Starts the next update and collects its rollout with the current weights.
+    fn collect(&mut self) -> Result<crate::rollout::Rollout, TrainError> {
+        self.update += 1;
+        self.collector.agent.set_parameters(&self.policy.values);
+        let rollout = self.collector.collect(self.steps_per_env)?;
+        self.global_step += self.steps_per_update;
+        Ok(rollout)
+    }
+
+    /// The PPO epochs on `rollout` at this update's point of the schedules; returns their
+    /// stats and the learning rate. A diverged update stops the run before anything of it
+    /// is written.
+    fn optimise(
+        &mut self,
+        rollout: &crate::rollout::Rollout,
+        pool: Option<&rayon::ThreadPool>,
+    ) -> Result<(ppo::UpdateStats, f64), TrainError> {
+        let (lr, ppo_cfg) = self.cfg.ppo.scheduled(self.update, self.num_updates);
+        let stats = ppo::update(
+            &mut self.policy,
+            &mut self.optim,
+            rollout,
+            &ppo_cfg,
+            lr,
+            &mut self.shuffle_rng,
+            pool,
+        );
+        if let Some(what) = divergence(&stats, &self.policy) {
+            self.bar.finish_and_clear();
+            return Err(TrainError::Diverged {
+                update: self.update,
+                what,
+                last_checkpoint: self.last_checkpoint,
+            });
+        }
+        Ok((stats, lr))
+    }
+
+    /// Writes the update's row to `metrics.{csv,jsonl}` (and the progress bar) and returns
+    /// it; the rollout's buffers go back to the collector.
+    fn log(
+        &mut self,
+        rollout: crate::rollout::Rollout,
+        stats: &ppo::UpdateStats,
+        lr: f64,
+    ) -> Result<UpdateRow, TrainError> {
+        let elapsed = self.start.elapsed().as_secs_f64();
+        let sps = (self.global_step - self.start_step) as f64 / elapsed.max(1e-9);
+        let task = (self.env_cfg.task, self.env_cfg.limb.length);
+        let episodes = EpisodeMeans::of(&rollout.finished, task);
+        self.collector.recycle(rollout);
+        let arenas = ArenaMeans::of(self.collector.envs.envs());
+        let logged = UpdateRow::of_update(
+            (self.global_step, self.update, sps, lr),
+            &episodes,
+            arenas,
+            stats,
+        );
+        self.log.write(&logged)?;
+        self.bar.set_position(self.global_step as u64);
+        self.bar.set_message(format!(
+            "{sps:.0} SPS  step reward {:.3}  eval {:.3}",
+            logged.mean_step_reward,
+            self.last_eval
+                .as_ref()
+                .map_or(f64::NAN, |e: &EvalRow| e.normalized_mean)
+        ));
+        Ok(logged)
+    }
+
+    /// What a file written now records of the run (its clock read when it is written).
+    fn meta_now(&self) -> CheckpointMeta {
+        let elapsed_s = self.elapsed0 + self.start.elapsed().as_secs_f64();
+        CheckpointMeta::of_run(
+            &self.cfg,
+            &self.env_cfg,
+            self.update,
+            self.global_step,
+            elapsed_s,
+            &self.collector,
+        )
+    }
+
+    /// The periodic evaluation, when this update is due one (every `eval.every_updates`,
+    /// and the last): logged to `eval.{csv,jsonl}`, its weights to `best.safetensors` when
+    /// it beats every earlier one.
+    fn evaluate_if_due(&mut self) -> Result<Option<EvalRow>, TrainError> {
+        let every = self.cfg.eval.every_updates;
+        let last = self.update == self.num_updates;
+        if !(last || (every > 0 && self.update.is_multiple_of(every))) {
+            return Ok(None);
+        }
+        let row = self.evaluate()?;
+        self.eval_log.write(&row)?;
+        if row.score_mean > self.best_score {
+            self.best_score = row.score_mean;
+            let meta = self.meta_now();
+            let path = self.dir.join("best.safetensors");
+            save_weights(&path, &self.policy, &self.collector, &meta)?;
+        }
+        self.last_eval = Some(row.clone());
+        Ok(Some(row))
+    }
+
+    /// The current weights on the evaluation arena (`eval.episodes` episodes from the
+    /// run's evaluation seed).
+    fn evaluate(&self) -> Result<EvalRow, TrainError> {
+        let mode = if self.cfg.eval.deterministic {
+            ActionMode::Deterministic
+        } else {
+            ActionMode::Sampled
+        };
+        let obs_rms = self.collector.agent.obs_rms().clone();
+        let mut agent = Agent::new(self.policy.clone(), obs_rms, mode);
+        let spec = EvalSpec {
+            episodes: self.cfg.eval.episodes,
+            steps: self.cfg.eval.steps,
+            seed: eval_seed(&self.cfg),
+        };
+        let r = evaluate(&mut agent, &self.eval_cfg, spec)?;
+        if r.unstable > 0 {
+            eprintln!(
+                "warning: {} of {} evaluation episodes at step {} ended unstable (the guard rails fired)",
+                r.unstable, spec.episodes, self.global_step
+            );
+        }
+        let s = r.summary();
+        Ok(EvalRow {
+            unstable_episodes: r.unstable,
+            global_step: self.global_step,
+            score_mean: s.score_mean,
+            score_std: s.score_std,
+            normalized_mean: s.normalized_mean,
+            normalized_std: s.normalized_std,
+            mean_assembly_size: s.mean_assembly_size,
+        })
+    }
+
+    /// `checkpoint.safetensors` when due (every `checkpoint_every` updates, at a stop and
+    /// at the end), and `final.safetensors` at the end.
+    fn checkpoint_if_due(&mut self, stopping: bool) -> Result<(), TrainError> {
+        let every = self.cfg.checkpoint_every;
+        let last = self.update == self.num_updates;
+        if !(last || stopping || (every > 0 && self.update.is_multiple_of(every))) {
+            return Ok(());
+        }
+        let meta = self.meta_now();
+        let resume = checkpoint::ResumeState {
+            collector: self.collector.state(),
+            shuffle_rng: limbs_sim::RngState::of(&self.shuffle_rng),
+        };
+        let path = self.dir.join("checkpoint.safetensors");
+        let obs_rms = self.collector.agent.obs_rms();
+        let optim = Some(&self.optim);
+        checkpoint::save(&path, &self.policy, optim, obs_rms, &meta, Some(&resume))?;
+        self.last_checkpoint = Some(self.update);
+        if last {
+            let path = self.dir.join("final.safetensors");
+            save_weights(&path, &self.policy, &self.collector, &meta)?;
+        }
+        Ok(())
+    }
+
+    /// What the run reports at its end (or its stop).
+    fn summary(self) -> RunSummary {
+        RunSummary {
+            dir: self.dir,
+            elapsed_s: self.elapsed0 + self.start.elapsed().as_secs_f64(),
+            global_step: self.global_step,
+            final_eval: self.last_eval,
+            already_finished: false,
+            stopped_early: self.update < self.num_updates,
+            config: self.cfg,
+        }
+    }
+}
+
+/// Writes the run's `command.txt`: the command line and the revisions (a resumed run
+/// appends its own to the original's).
+fn write_command(
+    dir: &Path,
+    opts: &RunOptions,
+    resumed: bool,
+    update: usize,
+) -> Result<(), TrainError> {
+    let cmd = format!(
+        "{}\ngit revision: {} (binary built from {})\n",
+        opts.command_line,
+        git_revision(),
+        env!("LIMBS_BUILD_REVISION")
+    );
+    let path = dir.join("command.txt");
+    let cmd = match (resumed, crate::read_config_text(&path)) {
+        (true, Ok(before)) => format!("{before}resumed at update {update}: {cmd}"),
+        _ => cmd,
+    };
+    limbs_sim::files::write_bytes_atomic(&path, cmd.as_bytes()).map_err(|e| io_err(&path, e))
+}
+
+/// The training progress bar (hidden unless `shown`), at `position` of `total` env steps.
+fn progress_bar(shown: bool, total: usize, position: usize) -> ProgressBar {
+    if !shown {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(total as u64);
+    b.set_style(
+        ProgressStyle::with_template("{bar:30} {pos}/{len} steps  {msg}  ETA {eta}")
+            .expect("template"),
+    );
+    b.set_position(position as u64);
+    b
 }
 
 #[cfg(test)]
