@@ -1,5 +1,6 @@
 //! Named, data-driven scenarios: the TOML files under `scenarios/` at the repository root,
-//! compiled into the library, one per row of the paper's Tables 1 and 2.
+//! compiled into the library (found by the build script: a new scenario is a new file), one
+//! per row of the paper's Tables 1 and 2.
 //!
 //! [`load`] takes a shipped name (`standup-more`) or a path to a user's own TOML file
 //! (anything ending in `.toml`); both go through the same parser and validation.
@@ -7,84 +8,9 @@
 use crate::config::EnvConfig;
 use crate::error::{SimError, SimResult};
 
-/// Shipped scenarios: (name, TOML text).
-pub const SHIPPED: &[(&str, &str)] = &[
-    (
-        "locomotion-bimodal",
-        include_str!("../../../scenarios/locomotion-bimodal.toml"),
-    ),
-    (
-        "locomotion-fewer",
-        include_str!("../../../scenarios/locomotion-fewer.toml"),
-    ),
-    (
-        "locomotion-gaps",
-        include_str!("../../../scenarios/locomotion-gaps.toml"),
-    ),
-    (
-        "locomotion-hurdles",
-        include_str!("../../../scenarios/locomotion-hurdles.toml"),
-    ),
-    (
-        "locomotion-more",
-        include_str!("../../../scenarios/locomotion-more.toml"),
-    ),
-    (
-        "locomotion-stairs",
-        include_str!("../../../scenarios/locomotion-stairs.toml"),
-    ),
-    (
-        "locomotion-valley",
-        include_str!("../../../scenarios/locomotion-valley.toml"),
-    ),
-    (
-        "locomotion-water-more",
-        include_str!("../../../scenarios/locomotion-water-more.toml"),
-    ),
-    (
-        "locomotion",
-        include_str!("../../../scenarios/locomotion.toml"),
-    ),
-    (
-        "standup-fewer",
-        include_str!("../../../scenarios/standup-fewer.toml"),
-    ),
-    (
-        "standup-more",
-        include_str!("../../../scenarios/standup-more.toml"),
-    ),
-    (
-        "standup-strong-winds",
-        include_str!("../../../scenarios/standup-strong-winds.toml"),
-    ),
-    (
-        "standup-water-more",
-        include_str!("../../../scenarios/standup-water-more.toml"),
-    ),
-    (
-        "standup-wind-more",
-        include_str!("../../../scenarios/standup-wind-more.toml"),
-    ),
-    (
-        "standup-wind-strong",
-        include_str!("../../../scenarios/standup-wind-strong.toml"),
-    ),
-    (
-        "standup-wind-water-more-strong",
-        include_str!("../../../scenarios/standup-wind-water-more-strong.toml"),
-    ),
-    (
-        "standup-wind",
-        include_str!("../../../scenarios/standup-wind.toml"),
-    ),
-    (
-        "standup-winds",
-        include_str!("../../../scenarios/standup-winds.toml"),
-    ),
-    ("standup", include_str!("../../../scenarios/standup.toml")),
-];
+include!(concat!(env!("OUT_DIR"), "/scenarios.rs"));
 
-/// Names of the shipped scenarios, in table order.
+/// Names of the shipped scenarios, sorted (their files' stems).
 pub fn names() -> Vec<&'static str> {
     SHIPPED.iter().map(|(n, _)| *n).collect()
 }
