@@ -7,13 +7,13 @@
 #   scripts/build-wheel.sh                    # release build -> target/wheels/
 #   scripts/build-wheel.sh --profile dev --out DIR
 #
-# Needs maturin and ziglang (python/requirements-test.txt pins both) on the PATH's Python.
+# Needs maturin and ziglang (python/requirements-build.txt pins both) on the PATH's Python.
 set -euo pipefail
 cd "$(dirname "$0")/../python"
 args=(--release --out ../target/wheels)
 [ $# -gt 0 ] && args=("$@")
 python3 -c "import ziglang" 2>/dev/null || {
-  echo "ziglang is not installed for $(command -v python3): pip install -r python/requirements-test.txt"
+  echo "ziglang is not installed for $(command -v python3): pip install -r python/requirements-build.txt"
   exit 1
 }
 exec maturin build --locked --quiet --zig --compatibility manylinux_2_28 "${args[@]}"

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The Python package's tests: builds the wheel users get (scripts/build-wheel.sh: abi3,
-# manylinux_2_28 through zig, here in the dev profile), installs it into a fresh venv of the
+# The Python package's tests: builds the package's abi3 wheel from the build `cargo test`
+# and `cargo run` share (the dev profile, this machine's target and linker: no dependency is
+# compiled again; the wheel for distribution, manylinux_2_28 through zig, is
+# scripts/build-wheel.sh's), installs it into a fresh venv of the
 # newest CPython pyenv has here (else PYTHON, default python3) and runs pytest there, then
 # installs the same wheel on the oldest CPython pyenv has (3.9) and runs its `limbs` command
 # and an arena with it. Ray (python/requirements-ray.txt) goes into the test venv for the
@@ -26,13 +28,14 @@ PY=${PYTHON:-${NEWEST:-python3}}
 # Ray (the optional `ray` extra, for tests/test_cluster.py) installs while the wheel builds.
 "$W/venv/bin/pip" install "${pip_quiet[@]}" -r python/requirements-ray.txt > "$W/ray-install.log" 2>&1 &
 ray_install=$!
-PATH="$W/venv/bin:$PATH" scripts/build-wheel.sh --profile dev --out "$W/wheel"
+(cd python && PATH="$W/venv/bin:$PATH" maturin build --locked --quiet --profile dev \
+  --compatibility linux --out "$W/wheel")
 wait "$ray_install" || { cat "$W/ray-install.log"; exit 1; }
 wheel=$(ls "$W"/wheel/*.whl)
 echo "wheel: $(basename "$wheel") ($(du -h "$wheel" | cut -f1))"
 case "$wheel" in
-  *manylinux_2_28_x86_64.whl|*manylinux_2_17_x86_64*.whl|*manylinux2014_x86_64.whl) ;;
-  *linux*) echo "the wheel is tagged for a newer glibc than manylinux_2_28: $wheel"; exit 1 ;;
+  *-cp39-abi3-*.whl) ;;
+  *) echo "not one abi3 wheel for CPython >= 3.9: $wheel"; exit 1 ;;
 esac
 "$W/venv/bin/pip" install "${pip_quiet[@]}" --no-deps "$wheel"
 # The `limbs` binary for the parity tests: the one `cargo test --workspace` (or `cargo run`)

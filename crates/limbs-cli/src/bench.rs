@@ -43,8 +43,8 @@ pub struct BenchArgs {
     /// Skip the bare-Rapier peer.
     #[arg(long)]
     no_peer: bool,
-    /// Also time the learning side: inference over a batch and a forward + backward +
-    /// RMSProp step, fused against burn, and the full PPO update at each thread count.
+    /// Also time the learning side: the full PPO update at each thread count and kernel
+    /// (the fused networks against burn's autodiff: `cargo bench -p limbs-reference`).
     #[arg(long)]
     learning: bool,
     /// With --learning: also write the full update's rollout (raw little-endian arrays and
@@ -146,50 +146,17 @@ fn bare_rapier_steps_per_second(
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
-/// Real assembly graphs: 6-limb `standup` arenas after random linking.
-fn sample_graphs(envs: usize, seed: u64) -> Result<(Vec<f32>, Vec<i32>)> {
-    let cfg = scenario::load("standup")?;
-    let mut v = VecEnv::new(cfg, envs, seed, 1)?;
-    let mut ctl = RandomController::new(seed);
-    ctl.p_link = 0.3;
-    let mut actions = vec![LimbAction::default(); envs * 6];
-    for _ in 0..60 {
-        for (e, chunk) in actions.chunks_mut(6).enumerate() {
-            ctl.act(&v.envs()[e], chunk);
-        }
-        v.step(&actions)?;
-    }
-    let mut parents = Vec::new();
-    for (e, env) in v.envs().iter().enumerate() {
-        parents.extend(env.graph().parents().iter().map(|&p| {
-            if p < 0 {
-                -1
-            } else {
-                (e * 6) as i32 + p
-            }
-        }));
-    }
-    Ok((v.observations().to_vec(), parents))
-}
-
 /// A real rollout for the learning benchmarks: `steps_per_env` steps of a fresh DGN agent
 /// in 16 `standup` arenas (2048 env steps × 6 limbs at 128).
 fn sample_rollout(
     kind: limbs_policy::PolicyKind,
     steps_per_env: usize,
 ) -> Result<(limbs_policy::FlatPolicy, limbs_train::rollout::Rollout)> {
-    use limbs_policy::{cpu, ActionMode, Agent, FlatPolicy, Policy, PolicyConfig, RunningMeanStd};
+    use limbs_policy::{ActionMode, Agent, FlatPolicy, PolicyConfig, RunningMeanStd};
     use limbs_train::reward_scale::RewardScaler;
     let cfg = scenario::load("standup")?;
     let envs = VecEnv::new(cfg, 16, 7, 1)?;
-    let policy = FlatPolicy::from_policy(&Policy::new(
-        kind,
-        &PolicyConfig::default(),
-        limbs_sim::OBS_DIM,
-        6,
-        0,
-        &cpu(),
-    )?);
+    let policy = FlatPolicy::new(kind, &PolicyConfig::default(), limbs_sim::OBS_DIM, 6, 0)?;
     let agent = Agent::new(
         policy.clone(),
         RunningMeanStd::new(limbs_sim::OBS_DIM),
@@ -203,103 +170,8 @@ fn sample_rollout(
 }
 
 fn learning_bench(repeats: usize, threads: &[usize], dump: Option<&std::path::Path>) -> Result<()> {
-    use burn::optim::GradientsParams;
-    use burn::prelude::*;
-    use limbs_policy::{cpu, FlatPolicy, LevelPlan, Policy, PolicyConfig, PolicyKind, Workspace};
+    use limbs_policy::PolicyKind;
     use limbs_train::optim::RmsProp;
-    println!("\nLearning side: the fused path (limbs_policy::fused) against burn 0.22.1 on its flex CPU backend, best of {repeats}\n");
-    println!("| measurement | rows | burn ms (best) | fused ms (best) | fused ms (median) | burn / fused |");
-    println!("|---|---|---|---|---|---|");
-    for kind in [PolicyKind::Dgn, PolicyKind::Monolithic] {
-        let name = kind.name();
-        // Inference: 16 arenas x 6 limbs with message passing.
-        let (obs, parents) = sample_graphs(16, 1)?;
-        let device = cpu();
-        let policy = Policy::new(
-            kind,
-            &PolicyConfig::default(),
-            limbs_sim::OBS_DIM,
-            6,
-            0,
-            &device,
-        )?;
-        let flat = FlatPolicy::from_policy(&policy);
-        let mut burn_times = Vec::new();
-        let mut fused_times = Vec::new();
-        let mut ws = Workspace::new();
-        for _ in 0..repeats.max(3) * 20 {
-            let t0 = Instant::now();
-            let plan = LevelPlan::from_parents(&parents).to_device(&device);
-            let x = Tensor::<2>::from_data(
-                TensorData::new(obs.clone(), [96, limbs_sim::OBS_DIM]),
-                &device,
-            );
-            std::hint::black_box(policy.forward(x, &plan).into_data());
-            burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
-            let t0 = Instant::now();
-            std::hint::black_box(flat.forward(&obs, &parents, &mut ws));
-            fused_times.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        let (b, _) = fastest(burn_times);
-        let (f, fm) = fastest(fused_times);
-        println!(
-            "| {name} inference, 16 arenas x 6 limbs | 96 | {b:.3} | {f:.4} | {fm:.4} | {:.1}x |",
-            b / f
-        );
-        // One forward + backward + RMSProp step over a whole 2048-step rollout as one batch.
-        let (obs, parents) = sample_graphs(2048, 2)?;
-        let rows = parents.len();
-        let ad = cpu().autodiff();
-        let mut policy = Policy::new(
-            kind,
-            &PolicyConfig::default(),
-            limbs_sim::OBS_DIM,
-            6,
-            0,
-            &ad,
-        )?;
-        let mut optim = burn::optim::RmsPropConfig::new()
-            .with_momentum(0.0)
-            .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(0.5)))
-            .init();
-        let plan = LevelPlan::from_parents(&parents).to_device(&ad);
-        let mut burn_times = Vec::new();
-        for _ in 0..repeats.max(3) {
-            let t0 = Instant::now();
-            let x = Tensor::<2>::from_data(
-                TensorData::new(obs.clone(), [rows, limbs_sim::OBS_DIM]),
-                &ad,
-            );
-            let out = policy.forward(x, &plan);
-            let loss = (out.clone() * out).mean();
-            let grads = GradientsParams::from_grads(loss.backward(), &policy);
-            policy = optim.step(3e-4, policy, grads);
-            burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        let mut flat = FlatPolicy::from_policy(&Policy::new(
-            kind,
-            &PolicyConfig::default(),
-            limbs_sim::OBS_DIM,
-            6,
-            0,
-            &cpu(),
-        )?);
-        let mut rms = RmsProp::new(&limbs_train::PpoConfig::default(), &flat.layout);
-        let mut grads = vec![0.0; flat.layout.len];
-        let mut fused_times = Vec::new();
-        for _ in 0..repeats.max(3) {
-            let t0 = Instant::now();
-            let out = flat.forward(&obs, &parents, &mut ws);
-            let d_out: Vec<f32> = out.iter().map(|&o| 2.0 * o / out.len() as f32).collect();
-            grads.fill(0.0);
-            flat.backward(&mut ws, &d_out, &mut grads);
-            rms.step(3e-4, &mut flat.values, &mut grads);
-            fused_times.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        let (b, _) = fastest(burn_times);
-        let (f, fm) = fastest(fused_times);
-        println!("| {name} forward + backward + RMSProp step, 2048 env steps x 6 limbs in one batch | {rows} | {b:.1} | {f:.2} | {fm:.2} | {:.1}x |", b / f);
-    }
     // The full PPO update of the default config (4 epochs x 32 minibatches over a rollout
     // of 2048 env steps x 6 limbs), as training runs it.
     println!("\nFull PPO update (`ppo::update`, default config: 4 epochs x 32 minibatches of 64 env steps, {} shards each), DGN on a real 2048-step standup rollout; speed-up against the gemm crate on 1 thread\n", limbs_train::ppo::SHARDS);

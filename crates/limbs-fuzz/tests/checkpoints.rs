@@ -156,9 +156,9 @@ fn edited(seed: &[u8], t: &Target) -> (Vec<u8>, bool) {
 fn exercise(loaded: limbs_train::Loaded, path: &Path) {
     let cfg = loaded.meta.config.clone();
     if let Some(saved) = &loaded.optimizer {
-        let layout = limbs_policy::FlatPolicy::from_policy(&loaded.policy).layout;
+        let layout = loaded.policy.layout.clone();
         let mut optim = limbs_train::optim::RmsProp::new(&cfg.ppo, &layout);
-        let _ = restore_optimizer(&mut optim, saved, &loaded.policy, path);
+        let _ = restore_optimizer(&mut optim, saved, &layout, path);
     }
     let Ok(env) = loaded.training_scenario() else {
         return;
@@ -190,7 +190,7 @@ fn checkpoints_never_panic_and_any_unsealed_change_is_refused() {
         let seed = &seeds[pick as usize % seeds.len()];
         let (bytes, sealed) = mutate(seed, &t);
         let path = PathBuf::from("fuzz.safetensors");
-        match from_bytes(&bytes, &path, &limbs_policy::cpu()) {
+        match from_bytes(&bytes, &path) {
             Ok(loaded) => {
                 assert!(
                     sealed || same_file(seed, &bytes),
@@ -242,7 +242,7 @@ fn resumes_never_panic() {
                 reseal: true,
             },
         );
-        let Ok(loaded) = from_bytes(&bytes, Path::new("fuzz"), &limbs_policy::cpu()) else {
+        let Ok(loaded) = from_bytes(&bytes, Path::new("fuzz")) else {
             return Outcome::Rejected;
         };
         let env = loaded.training_scenario().unwrap();
@@ -287,7 +287,7 @@ fn a_header_that_disagrees_with_the_run_state_is_refused() {
             if reseal {
                 seal(&mut bytes).unwrap();
             }
-            let e = from_bytes(&bytes, Path::new("edited"), &limbs_policy::cpu())
+            let e = from_bytes(&bytes, Path::new("edited"))
                 .err()
                 .expect("refused")
                 .to_string();
@@ -304,14 +304,10 @@ fn a_header_that_disagrees_with_the_run_state_is_refused() {
         serde_json::from_str(header["__metadata__"]["limbs"].as_str().unwrap()).unwrap();
     meta.as_object_mut().unwrap().remove("checksum");
     header["__metadata__"]["limbs"] = Value::from(meta.to_string());
-    let e = from_bytes(
-        &join(&header, data),
-        Path::new("edited"),
-        &limbs_policy::cpu(),
-    )
-    .err()
-    .expect("refused")
-    .to_string();
+    let e = from_bytes(&join(&header, data), Path::new("edited"))
+        .err()
+        .expect("refused")
+        .to_string();
     assert!(e.contains("no checksum"), "{e}");
 }
 
@@ -325,7 +321,7 @@ fn every_changed_header_byte_is_refused() {
             let mut bytes = seed.clone();
             bytes[at] ^= flip;
             assert!(
-                from_bytes(&bytes, Path::new("flipped"), &limbs_policy::cpu()).is_err(),
+                from_bytes(&bytes, Path::new("flipped")).is_err(),
                 "byte {at} of {} xor {flip:#x} was accepted",
                 8 + n
             );
@@ -338,7 +334,7 @@ fn every_changed_header_byte_is_refused() {
 #[test]
 fn seeds_load_and_changed_data_fails_the_checksum() {
     for s in seeds() {
-        from_bytes(s, Path::new("seed"), &limbs_policy::cpu()).unwrap();
+        from_bytes(s, Path::new("seed")).unwrap();
         let (bad, _) = mutate(
             s,
             &Target::Data {
@@ -349,9 +345,7 @@ fn seeds_load_and_changed_data_fails_the_checksum() {
                 reseal: false,
             },
         );
-        let e = from_bytes(&bad, Path::new("bad"), &limbs_policy::cpu())
-            .err()
-            .expect("refused");
+        let e = from_bytes(&bad, Path::new("bad")).err().expect("refused");
         assert!(e.to_string().contains("checksum"), "{e}");
     }
 }

@@ -202,13 +202,12 @@ fn training_configs_never_panic() {
             assert!((1..=limbs_sim::vec_env::MAX_THREADS).contains(&cfg.env.threads));
             let p = &cfg.policy;
             if p.hidden * p.hidden * p.layers <= 1 << 20 {
-                let _ = limbs_policy::Policy::new(
+                let _ = limbs_policy::FlatPolicy::new(
                     cfg.method.kind(),
                     p,
                     limbs_sim::OBS_DIM,
                     env.episode.num_limbs,
                     cfg.seed,
-                    &limbs_policy::cpu(),
                 );
             }
             Outcome::Accepted

@@ -13,10 +13,10 @@ use limbs_sim::{Env, LimbAction};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::config::VALUE;
 use crate::dist::{sample, Sample};
-use crate::model::VALUE;
 use crate::normalize::{RunningMeanStd, OBS_CLIP};
-use crate::{FlatPolicy, Policy, Workspace, OUT_DIM};
+use crate::{FlatPolicy, Workspace, OUT_DIM};
 
 /// How an agent turns the action distribution into actions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,12 +64,6 @@ impl Agent {
             parents: Vec::new(),
             obs: Vec::new(),
         }
-    }
-
-    /// An agent acting with a burn [`Policy`] (a loaded checkpoint's), converted to the
-    /// fused representation.
-    pub fn from_policy(policy: &Policy, obs_rms: RunningMeanStd, mode: ActionMode) -> Self {
-        Self::new(FlatPolicy::from_policy(policy), obs_rms, mode)
     }
 
     /// The policy it acts with.

@@ -4,56 +4,19 @@
 //! Torque samples are stored unclamped (the arena clamps them to [−1, 1]); log-probabilities
 //! are of the unclamped sample, as in the PyTorch PPO the paper built on.
 
-use burn::prelude::*;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::model::{LINK, OUT_DIM, UNLINK, VALUE};
+use crate::config::{LINK, OUT_DIM, UNLINK, VALUE};
 
 /// ½·ln(2π), the Gaussian log-density's constant per dimension.
 pub const HALF_LN_2PI: f32 = 0.918_938_5;
 
-/// softplus(x) = ln(1 + eˣ), computed stably.
-pub fn softplus(x: Tensor<2>) -> Tensor<2> {
-    x.clone().clamp_min(0.0) + x.abs().neg().exp().log1p()
-}
-
-/// softplus(x) = ln(1 + eˣ) of one value, computed stably (the same arithmetic as
-/// [`softplus`] on a tensor's elements; the sampler's and the PPO loss's Bernoulli terms).
+/// softplus(x) = ln(1 + eˣ) of one value, computed stably (the sampler's and the PPO loss's
+/// Bernoulli terms).
 #[inline]
 pub fn softplus_f32(x: f32) -> f32 {
     x.max(0.0) + (-x.abs()).exp().ln_1p()
-}
-
-/// Log-probability (`[rows, 1]`) of the stored actions under the outputs `out` (`[rows, 6]`):
-/// `torque` is `[rows, 3]`, `link` and `unlink` are `[rows, 1]` of 0/1.
-pub fn log_prob(
-    out: Tensor<2>,
-    log_std: Tensor<1>,
-    torque: Tensor<2>,
-    link: Tensor<2>,
-    unlink: Tensor<2>,
-) -> Tensor<2> {
-    let mean = out.clone().narrow(1, 0, 3);
-    let ls: Tensor<2> = log_std.unsqueeze();
-    let z = (torque - mean) / ls.clone().exp();
-    let gauss = (z.powi_scalar(2) * (-0.5) - ls - HALF_LN_2PI).sum_dim(1);
-    let bern = |logit: Tensor<2>, a: Tensor<2>| a * logit.clone() - softplus(logit);
-    gauss + bern(out.clone().narrow(1, LINK, 1), link) + bern(out.narrow(1, UNLINK, 1), unlink)
-}
-
-/// Entropy (`[rows, 1]`) of the action distribution.
-pub fn entropy(out: Tensor<2>, log_std: Tensor<1>) -> Tensor<2> {
-    let rows = out.dims()[0];
-    let gauss = (log_std + (0.5 + HALF_LN_2PI))
-        .sum()
-        .unsqueeze::<2>()
-        .repeat_dim(0, rows);
-    let bern = |logit: Tensor<2>| {
-        let p = burn::tensor::activation::sigmoid(logit.clone());
-        softplus(logit.clone()) - p * logit
-    };
-    gauss + bern(out.clone().narrow(1, LINK, 1)) + bern(out.narrow(1, UNLINK, 1))
 }
 
 /// One sampled action per limb row, with its log-probability and the value estimate.

@@ -2,15 +2,16 @@
 //!
 //! Policies for self-assembling limbs (Pathak et al., 2019):
 //!
-//! * [`Policy`] — one module type for every variant ([`PolicyKind`]): the Dynamic Graph
-//!   Network with bottom-up messages (`dgn`, the paper's method), without messages
-//!   (`dgn-nomsg`), top-down (`dgn-topdown`) and both ways (`dgn-both`), and the
-//!   `monolithic` baseline. Run on the fixed `chain` morphology they give the paper's
-//!   `dgn-static` and `monolithic-fixed` baselines.
+//! * [`PolicyKind`] and [`PolicyConfig`] — the networks: the Dynamic Graph Network with
+//!   bottom-up messages (`dgn`, the paper's method), without messages (`dgn-nomsg`),
+//!   top-down (`dgn-topdown`) and both ways (`dgn-both`), and the `monolithic` baseline.
+//!   Run on the fixed `chain` morphology they give the paper's `dgn-static` and
+//!   `monolithic-fixed` baselines.
 //! * [`plan`] — the assembly forests of a batch cut into depth levels, so that messages
 //!   are passed level by level, batched across every tree of every environment.
-//! * [`fused`] — the fast path: a policy as one flat parameter vector with a fused
-//!   forward and backward pass ([`FlatPolicy`]), used for training and acting.
+//! * [`fused`] — the networks themselves: a policy as one flat parameter vector with a
+//!   fused forward and backward pass ([`FlatPolicy`]), its initialisation and its
+//!   checkpoint tensors; what trains, acts and is saved.
 //! * [`dist`] — the action distribution (Gaussian torques, Bernoulli link/unlink).
 //! * [`checkpoint`] — named tensors for safetensors files.
 //! * [`Method`] — what the paper compares: a network kind on a body (self-assembling or a
@@ -18,25 +19,24 @@
 //! * [`Agent`] — acting: a policy, its observation normaliser ([`normalize`]) and the
 //!   action distribution behind one call; a `limbs_sim::Controller`.
 //!
-//! Training and acting run on [`fused`] (flat parameters, hand-fused passes); the burn 0.22
-//! modules ([`Policy`], on its pure-Rust CPU backend `flex`) are what checkpoints load into
-//! and the reference the fused path is tested against.
+//! The crate has no autodiff library in it: the `limbs-reference` crate holds the same
+//! networks on burn 0.22, the reference the fused passes are tested against.
 
 pub mod agent;
 pub mod checkpoint;
+pub mod config;
 pub mod dist;
 pub mod fused;
 pub mod method;
-pub mod model;
 pub mod normalize;
 pub mod plan;
 
 pub use agent::{ActionMode, Agent};
+pub use config::{PolicyConfig, PolicyKind, OUT_DIM};
 pub use fused::{FlatPolicy, Workspace};
 pub use method::{Body, Method};
-pub use model::{Policy, PolicyConfig, PolicyKind, OUT_DIM};
 pub use normalize::{RunningMeanStd, OBS_CLIP};
-pub use plan::{DevicePlan, LevelPlan};
+pub use plan::LevelPlan;
 
 use thiserror::Error;
 
@@ -57,10 +57,3 @@ pub enum PolicyError {
     #[error("checkpoint mismatch: {0}")]
     Checkpoint(String),
 }
-
-/// The CPU device every policy runs on.
-pub fn cpu() -> Device {
-    Device::flex()
-}
-
-use burn::prelude::Device;

@@ -5,30 +5,13 @@
 //! can be evaluated one level at a time, batched across every tree of the batch: leaves to
 //! root for bottom-up messages, root to leaves for top-down ones.
 
-use burn::prelude::*;
-
-/// The level structure of one batch, on the CPU and as index tensors on a device.
+/// The level structure of one batch.
 #[derive(Debug, Clone)]
 pub struct LevelPlan {
     /// Rows per level, in ascending row order within a level: `levels[d]` are the rows at depth d.
     pub levels: Vec<Vec<u32>>,
     /// For each level d ≥ 1 and each of its rows, the position of its parent inside `levels[d-1]`.
     pub parent_pos: Vec<Vec<u32>>,
-    /// Number of rows.
-    pub num_rows: usize,
-}
-
-/// Index tensors of a [`LevelPlan`] on one device.
-#[derive(Debug, Clone)]
-pub struct DevicePlan {
-    /// `levels[d]` as an Int tensor.
-    pub levels: Vec<Tensor<1, Int>>,
-    /// `parent_pos[d]` as an Int tensor (empty tensor at d = 0).
-    pub parent_pos: Vec<Tensor<1, Int>>,
-    /// For each row, its position in the concatenation of all levels (to restore row order).
-    pub inverse: Tensor<1, Int>,
-    /// Length of every level.
-    pub sizes: Vec<usize>,
     /// Number of rows.
     pub num_rows: usize,
 }
@@ -85,29 +68,6 @@ impl LevelPlan {
             levels,
             parent_pos,
             num_rows: n,
-        }
-    }
-
-    /// Uploads the index tensors to `device`.
-    pub fn to_device(&self, device: &Device) -> DevicePlan {
-        let int = |v: &[u32]| {
-            let data: Vec<i64> = v.iter().map(|&x| x as i64).collect();
-            Tensor::<1, Int>::from_data(TensorData::new(data, [v.len()]), device)
-        };
-        let mut inverse = vec![0u32; self.num_rows];
-        let mut k = 0u32;
-        for rows in &self.levels {
-            for &r in rows {
-                inverse[r as usize] = k;
-                k += 1;
-            }
-        }
-        DevicePlan {
-            levels: self.levels.iter().map(|l| int(l)).collect(),
-            parent_pos: self.parent_pos.iter().map(|p| int(p)).collect(),
-            inverse: int(&inverse),
-            sizes: self.levels.iter().map(|l| l.len()).collect(),
-            num_rows: self.num_rows,
         }
     }
 }

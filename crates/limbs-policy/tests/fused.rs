@@ -1,12 +1,8 @@
-//! The fused path against burn: the same outputs and the same gradients, for every policy
-//! kind, on batches of random assembly forests (chains, branches and lone limbs).
+//! The fused networks on their own: initialisation, checkpoint tensors and buffer reuse
+//! (their outputs and gradients against burn's autodiff: `limbs-reference`'s tests).
 
-use burn::module::Param;
-use burn::prelude::*;
-use burn::tensor::Gradients;
-use limbs_policy::checkpoint::export_policy;
-use limbs_policy::model::Mlp;
-use limbs_policy::{cpu, FlatPolicy, LevelPlan, Policy, PolicyConfig, PolicyKind, Workspace};
+use limbs_policy::checkpoint::NamedTensor;
+use limbs_policy::{FlatPolicy, PolicyConfig, PolicyKind, Workspace};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -14,16 +10,13 @@ const OBS: usize = 11;
 const ENVS: usize = 7;
 const LIMBS: usize = 6;
 
-/// Batch-wide parents of `ENVS` arenas of `LIMBS` limbs: a random forest per arena
-/// (each limb's parent is an earlier limb or none), with arena 0 one straight chain.
+/// Batch-wide parents of `ENVS` arenas of `LIMBS` limbs: a random forest per arena.
 fn forests(rng: &mut ChaCha8Rng) -> Vec<i32> {
     let mut parents = Vec::new();
     for e in 0..ENVS {
         for i in 0..LIMBS {
             let base = (e * LIMBS) as i32;
-            let p = if e == 0 {
-                i as i32 - 1
-            } else if i == 0 || rng.random::<f32>() < 0.3 {
+            let p = if i == 0 || rng.random::<f32>() < 0.3 {
                 -1
             } else {
                 rng.random_range(0..i) as i32
@@ -34,97 +27,116 @@ fn forests(rng: &mut ChaCha8Rng) -> Vec<i32> {
     parents
 }
 
-fn grads_of(policy: &Policy, grads: &Gradients) -> Vec<f32> {
-    fn push<const D: usize>(p: &Param<Tensor<D>>, g: &Gradients, out: &mut Vec<f32>) {
-        let v = p.val();
-        let n = v.shape().num_elements();
-        match v.grad(g) {
-            Some(t) => out.extend(t.into_data().try_to_vec::<f32>().unwrap()),
-            None => out.extend(std::iter::repeat_n(0.0, n)),
-        }
-    }
-    fn mlp(m: &Mlp, g: &Gradients, out: &mut Vec<f32>) {
-        for l in &m.layers {
-            push(&l.weight, g, out);
-            push(l.bias.as_ref().unwrap(), g, out);
-        }
-    }
-    let mut out = Vec::new();
-    mlp(&policy.main, grads, &mut out);
-    if let Some(up) = &policy.up {
-        mlp(up, grads, &mut out);
-    }
-    push(&policy.log_std, grads, &mut out);
-    out
-}
+const KINDS: [PolicyKind; 5] = [
+    PolicyKind::Dgn,
+    PolicyKind::DgnNoMsg,
+    PolicyKind::DgnTopDown,
+    PolicyKind::DgnBoth,
+    PolicyKind::Monolithic,
+];
 
-fn assert_close(what: &str, got: &[f32], want: &[f32]) {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want.iter().fold(0.0f32, |a, b| a.max(b.abs())).max(1e-3);
-    for (i, (g, w)) in got.iter().zip(want).enumerate() {
-        assert!(
-            (g - w).abs() <= 2e-5 * scale + 1e-6,
-            "{what}[{i}]: fused {g} vs burn {w} (scale {scale})"
-        );
-    }
-}
-
-fn check(kind: PolicyKind, seed: u64) {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let parents = forests(&mut rng);
-    let rows = parents.len();
-    let obs: Vec<f32> = (0..rows * OBS)
-        .map(|_| rng.random_range(-2.0..2.0))
-        .collect();
-    let cot: Vec<f32> = (0..rows * 6).map(|_| rng.random_range(-1.0..1.0)).collect();
+/// A fresh policy: every tensor in the checkpoint's order and shape, PyTorch's
+/// U(±1/√fan_in) draws (10x smaller in the action and value columns of the last layer),
+/// the configured output biases and log-stds; the same seed gives the same bits, another
+/// seed other weights.
+#[test]
+fn a_fresh_policy_has_the_checkpoint_layout_and_the_configured_initialisation() {
     let cfg = PolicyConfig {
         hidden: 16,
         layers: 3,
         message_dim: 5,
         ..PolicyConfig::default()
     };
-    let ad = cpu().autodiff();
-    let policy = Policy::new(kind, &cfg, OBS, LIMBS, seed, &ad).unwrap();
-    let plan = LevelPlan::from_parents(&parents).to_device(&ad);
-    let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [rows, OBS]), &ad);
-    let out = policy.forward(x, &plan);
-    let c = Tensor::<2>::from_data(TensorData::new(cot.clone(), [rows, 6]), &ad);
-    let loss = (out.clone() * c).sum();
-    let want_out = out.into_data().try_to_vec::<f32>().unwrap();
-    let want_grads = grads_of(&policy, &loss.backward());
-
-    let flat = FlatPolicy::from_policy(&policy.valid());
-    let mut ws = Workspace::new();
-    let got_out = flat.forward(&obs, &parents, &mut ws).to_vec();
-    assert_close(&format!("{kind:?} outputs"), &got_out, &want_out);
-    let mut grads = vec![0.0; flat.layout.len];
-    flat.backward(&mut ws, &cot, &mut grads);
-    assert_close(&format!("{kind:?} gradients"), &grads, &want_grads);
-    // Converting back gives the same tensors.
-    let again = flat.to_policy(&cpu()).unwrap();
-    assert_eq!(export_policy(&again), export_policy(&policy.valid()));
+    for kind in KINDS {
+        let p = FlatPolicy::new(kind, &cfg, OBS, LIMBS, 3).unwrap();
+        let names: Vec<&str> = p
+            .layout
+            .tensors
+            .iter()
+            .map(|(n, _, _)| n.as_str())
+            .collect();
+        let mut want = Vec::new();
+        for net in ["main", "up"] {
+            if net == "up" && kind != PolicyKind::DgnBoth {
+                continue;
+            }
+            for k in 0..3 {
+                want.push(format!("{net}.layers.{k}.weight"));
+                want.push(format!("{net}.layers.{k}.bias"));
+            }
+        }
+        want.push("log_std".into());
+        assert_eq!(names, want, "{kind:?}");
+        let first = &p.layout.main.layers[0];
+        let bound = 1.0 / (first.fan_in as f32).sqrt();
+        let w = &p.values[first.weight..first.weight + first.fan_in * first.fan_out];
+        assert!(w.iter().all(|v| v.abs() < bound) && w.iter().any(|v| v.abs() > bound / 2.0));
+        let last = p.layout.main.layers.last().unwrap();
+        let rows = if kind == PolicyKind::Monolithic {
+            LIMBS
+        } else {
+            1
+        };
+        let b = &p.values[last.bias..last.bias + last.fan_out];
+        for r in 0..rows {
+            assert_eq!(
+                b[r * 6..r * 6 + 6],
+                [0.0, 0.0, 0.0, 0.0, -3.0, 0.0],
+                "{kind:?}"
+            );
+        }
+        let head = 1.0 / (last.fan_in as f32).sqrt() * 0.1;
+        let lw = &p.values[last.weight..last.weight + last.fan_in * last.fan_out];
+        assert!(lw
+            .chunks(last.fan_out)
+            .all(|row| row[..6 * rows].iter().all(|v| v.abs() < head)));
+        assert_eq!(p.log_std(), [-0.5; 3]);
+        assert_eq!(p, FlatPolicy::new(kind, &cfg, OBS, LIMBS, 3).unwrap());
+        assert_ne!(
+            p.values,
+            FlatPolicy::new(kind, &cfg, OBS, LIMBS, 4).unwrap().values
+        );
+    }
+    let e = FlatPolicy::new(PolicyKind::Monolithic, &cfg, OBS, 0, 0).unwrap_err();
+    assert!(e.to_string().contains("num_limbs"), "{e}");
 }
 
+/// A policy's named tensors load back into the same bits; a missing tensor, a wrong shape
+/// or a non-finite value is an error naming the tensor.
 #[test]
-fn every_kind_matches_burn_in_outputs_and_gradients() {
-    for kind in [
-        PolicyKind::Dgn,
-        PolicyKind::DgnNoMsg,
-        PolicyKind::DgnTopDown,
-        PolicyKind::DgnBoth,
-        PolicyKind::Monolithic,
-    ] {
-        for seed in 0..3 {
-            check(kind, seed);
-        }
+fn named_tensors_round_trip_and_bad_ones_are_named() {
+    let cfg = PolicyConfig::default();
+    for kind in KINDS {
+        let p = FlatPolicy::new(kind, &cfg, OBS, LIMBS, 1).unwrap();
+        let named = p.named();
+        let back = FlatPolicy::from_named(kind, &cfg, OBS, LIMBS, &named).unwrap();
+        assert_eq!(back, p);
+        let without: Vec<NamedTensor> = named[1..].to_vec();
+        let e = FlatPolicy::from_named(kind, &cfg, OBS, LIMBS, &without).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("missing tensor `main.layers.0.weight`"),
+            "{e}"
+        );
+        let mut bent = named.clone();
+        bent[1].shape = vec![bent[1].data.len() - 1];
+        bent[1].data.pop();
+        let e = FlatPolicy::from_named(kind, &cfg, OBS, LIMBS, &bent).unwrap_err();
+        assert!(
+            e.to_string().contains("`main.layers.0.bias` has shape"),
+            "{e}"
+        );
+        let mut nan = named.clone();
+        nan.last_mut().unwrap().data[0] = f32::NAN;
+        let e = FlatPolicy::from_named(kind, &cfg, OBS, LIMBS, &nan).unwrap_err();
+        assert!(e.to_string().contains("`log_std` holds NaN"), "{e}");
     }
 }
 
 #[test]
 fn a_workspace_is_reused_across_batches_of_different_shapes() {
     let cfg = PolicyConfig::default();
-    let policy = Policy::new(PolicyKind::Dgn, &cfg, OBS, 1, 0, &cpu()).unwrap();
-    let flat = FlatPolicy::from_policy(&policy);
+    let flat = FlatPolicy::new(PolicyKind::Dgn, &cfg, OBS, 1, 0).unwrap();
     let mut ws = Workspace::new();
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let big = forests(&mut rng);

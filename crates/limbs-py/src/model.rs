@@ -36,13 +36,13 @@ impl Model {
             other => PyValueError::new_err(other.to_string()),
         })?;
         let method = loaded.meta.config.method.name().to_string();
-        let num_limbs = loaded.policy.num_limbs();
+        let num_limbs = loaded.policy.layout.num_limbs;
         let mode = if deterministic {
             ActionMode::Deterministic
         } else {
             ActionMode::Sampled
         };
-        let mut agent = Agent::from_policy(&loaded.policy, loaded.obs_rms.clone(), mode);
+        let mut agent = Agent::new(loaded.policy.clone(), loaded.obs_rms.clone(), mode);
         agent.reset(seed);
         Ok(Self {
             agent,

@@ -1,8 +1,8 @@
 //! Checkpoints: one safetensors file holding the policy's tensors (`policy.*`, f32), the
 //! observation normaliser (`obs_rms.mean`, `obs_rms.var`, f64), the RMSProp state
 //! (`optimizer.square_avg.<tensor>`, f32, one per policy tensor; checkpoints written before
-//! the fused update hold `optimizer`, the bytes of burn's optimiser record, which still
-//! load) and, in the header metadata under
+//! the fused update hold `optimizer`, the bytes of burn's optimiser record: their weights
+//! load, their optimiser state is not read) and, in the header metadata under
 //! `limbs`, a JSON document with the config, the resolved scenario, counters, the remaining
 //! state and a checksum: SHA-256 of the whole file, header included, read with the
 //! checksum's own 64 hex digits as zeros ([`FILE_CHECKSUM`]). It is checked on load, so a
@@ -15,9 +15,9 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use burn::prelude::*;
-use limbs_policy::checkpoint::{import_policy, NamedTensor};
-use limbs_policy::{ActionMode, Agent, FlatPolicy, Policy, RunningMeanStd};
+use limbs_policy::checkpoint::NamedTensor;
+use limbs_policy::fused::Layout;
+use limbs_policy::{ActionMode, Agent, FlatPolicy, RunningMeanStd};
 use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use serde::{Deserialize, Serialize};
 
@@ -175,7 +175,7 @@ pub fn reseal(bytes: &[u8], path: &Path) -> Result<Vec<u8>, TrainError> {
         path: path.display().to_string(),
         message: m,
     };
-    from_bytes(bytes, path, &limbs_policy::cpu())?;
+    from_bytes(bytes, path)?;
     let (_, header) = SafeTensors::read_metadata(bytes).map_err(|e| err(e.to_string()))?;
     let mut info = header.metadata().clone().unwrap_or_default();
     let meta = info
@@ -370,15 +370,16 @@ const SQUARE_AVG: &str = "optimizer.square_avg.";
 pub enum SavedOptimizer {
     /// RMSProp's running mean of squared gradients, per policy tensor (by its name).
     SquareAvg(Vec<NamedTensor>),
-    /// A checkpoint written before the fused update: the bytes of burn's optimiser record,
-    /// whose tensors are keyed by burn parameter ids.
+    /// A checkpoint written before the fused update: the bytes of burn's optimiser record
+    /// (its tensors keyed by burn parameter ids). Kept so that resuming such a run is a
+    /// clear error, not a fresh optimiser.
     BurnRecord(Vec<u8>),
 }
 
 /// A loaded checkpoint.
 pub struct Loaded {
-    /// The policy, on the requested device.
-    pub policy: Policy,
+    /// The policy's parameters.
+    pub policy: FlatPolicy,
     /// Observation statistics.
     pub obs_rms: RunningMeanStd,
     /// Optimiser state, if saved.
@@ -428,7 +429,7 @@ impl Loaded {
 
     /// The model as an acting agent (its sampling stream set by `Controller::reset`).
     pub fn into_agent(self, mode: ActionMode) -> Agent {
-        Agent::from_policy(&self.policy, self.obs_rms, mode)
+        Agent::new(self.policy, self.obs_rms, mode)
     }
 }
 
@@ -508,15 +509,15 @@ fn f32_tensors_under(st: &SafeTensors, prefix: &str) -> Result<Vec<NamedTensor>,
 /// Reads a checkpoint written by [`save`] (within
 /// [`limbs_sim::files::MAX_CHECKPOINT_BYTES`]): checks its checksum (a checkpoint without
 /// one is refused), every tensor's dtype and shape, the normaliser and the run state.
-pub fn load(path: &Path, device: &Device) -> Result<Loaded, TrainError> {
+pub fn load(path: &Path) -> Result<Loaded, TrainError> {
     let bytes =
         limbs_sim::files::read_limited(path, limbs_sim::files::MAX_CHECKPOINT_BYTES, "checkpoints")
             .map_err(|e| io_err(path, e))?;
-    from_bytes(&bytes, path, device)
+    from_bytes(&bytes, path)
 }
 
 /// [`load`] of a checkpoint's bytes (`path` names it in errors).
-pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, TrainError> {
+pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Loaded, TrainError> {
     let err = |m: String| TrainError::Checkpoint {
         path: path.display().to_string(),
         message: m,
@@ -573,15 +574,14 @@ pub fn from_bytes(bytes: &[u8], path: &Path, device: &Device) -> Result<Loaded, 
     let training = meta.training_scenario()?;
     let num_limbs = training.episode.num_limbs;
     check_run_state(&meta, &training).map_err(&err)?;
-    let mut policy = Policy::new(
+    let policy = FlatPolicy::from_named(
         meta.config.method.kind(),
         &meta.config.policy,
         limbs_sim::OBS_DIM,
         num_limbs,
-        meta.config.seed,
-        device,
-    )?;
-    import_policy(&mut policy, &named, device).map_err(|e| err(e.to_string()))?;
+        &named,
+    )
+    .map_err(|e| err(e.to_string()))?;
     let square_avg = f32_tensors_under(&st, SQUARE_AVG).map_err(err)?;
     let optimizer = match st.tensor("optimizer") {
         Ok(_) => Some(SavedOptimizer::BurnRecord(
@@ -717,38 +717,37 @@ pub fn load_model(path: &Path) -> Result<Loaded, TrainError> {
     } else {
         path.to_path_buf()
     };
-    load(&file, &limbs_policy::cpu())
+    load(&file)
 }
 
-/// Restores the optimiser state of a checkpoint into `optim`, built for `policy` (the
-/// checkpoint's own policy, whose parameter ids key a burn record).
+/// Restores the optimiser state of a checkpoint into `optim`, built for a policy of
+/// `layout` (the checkpoint's own). A burn record (a checkpoint written before the fused
+/// update) is refused: its averages are keyed by burn's parameter ids, which this build
+/// does not read.
 pub fn restore_optimizer(
     optim: &mut RmsProp,
     saved: &SavedOptimizer,
-    policy: &Policy,
+    layout: &Layout,
     path: &Path,
 ) -> Result<(), TrainError> {
     let err = |m: String| TrainError::Checkpoint {
         path: path.display().to_string(),
         message: format!("optimiser state: {m}"),
     };
-    let layout = FlatPolicy::from_policy(policy).layout;
-    let found: Vec<(String, Vec<f32>)> = match saved {
-        SavedOptimizer::SquareAvg(tensors) => tensors
-            .iter()
-            .map(|t| (t.name.clone(), t.data.clone()))
-            .collect(),
-        SavedOptimizer::BurnRecord(bytes) => burn_record_square_avgs(bytes, policy).map_err(err)?,
+    let tensors = match saved {
+        SavedOptimizer::SquareAvg(tensors) => tensors,
+        SavedOptimizer::BurnRecord(_) => {
+            return Err(err(
+                "a burn optimiser record (a checkpoint written before the fused update); its weights load for `limbs eval`, but a run cannot resume from it: start a new run".into(),
+            ))
+        }
     };
     let mut state = vec![0.0f32; layout.len];
     for (name, range, _) in &layout.tensors {
-        let Some((_, data)) = found.iter().find(|(n, _)| n == name) else {
-            // burn keeps no state for a parameter that never had a gradient: zero averages.
-            if matches!(saved, SavedOptimizer::BurnRecord(_)) {
-                continue;
-            }
+        let Some(t) = tensors.iter().find(|t| &t.name == name) else {
             return Err(err(format!("no average for `{name}`")));
         };
+        let data = &t.data;
         if data.len() != range.len() {
             return Err(err(format!(
                 "`{name}` has {} averages, the policy {} parameters",
@@ -765,54 +764,4 @@ pub fn restore_optimizer(
     }
     optim.square_avg = state;
     Ok(())
-}
-
-/// The square averages of a burn RMSProp record (`<param id>.square_avg.square_avg`), by
-/// the policy tensor names those ids belong to.
-fn burn_record_square_avgs(
-    bytes: &[u8],
-    policy: &Policy,
-) -> Result<Vec<(String, Vec<f32>)>, String> {
-    let ids = policy_param_ids(policy);
-    let reader = burn_pack::Reader::from_bytes(burn::tensor::Bytes::from_bytes_vec(bytes.to_vec()))
-        .map_err(|e| format!("{e:?}"))?;
-    let mut out = Vec::new();
-    for t in reader.into_tensors().map_err(|e| format!("{e:?}"))? {
-        let Some(id) = t.param_id else { continue };
-        if !t.name.ends_with("square_avg.square_avg") {
-            continue;
-        }
-        let Some((name, _)) = ids.iter().find(|(_, i)| *i == id) else {
-            continue;
-        };
-        let raw = t.to_bytes().map_err(|e| format!("{e:?}"))?;
-        if raw.len() % 4 != 0 {
-            return Err(format!("`{name}`: {} bytes is not f32s", raw.len()));
-        }
-        let data = raw
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
-        out.push((name.clone(), data));
-    }
-    Ok(out)
-}
-
-/// Every parameter's checkpoint name with its burn parameter id.
-fn policy_param_ids(policy: &Policy) -> Vec<(String, u64)> {
-    let mut out = Vec::new();
-    let mut mlp = |prefix: &str, m: &limbs_policy::model::Mlp| {
-        for (k, l) in m.layers.iter().enumerate() {
-            out.push((format!("{prefix}.layers.{k}.weight"), l.weight.id.val()));
-            if let Some(b) = &l.bias {
-                out.push((format!("{prefix}.layers.{k}.bias"), b.id.val()));
-            }
-        }
-    };
-    mlp("main", &policy.main);
-    if let Some(up) = &policy.up {
-        mlp("up", up);
-    }
-    out.push(("log_std".into(), policy.log_std.id.val()));
-    out
 }

@@ -134,22 +134,14 @@ fn step_tensors(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use limbs_policy::{cpu, FlatPolicy, Policy, PolicyConfig, PolicyKind};
+    use limbs_policy::{FlatPolicy, PolicyConfig, PolicyKind};
     use limbs_sim::OBS_DIM;
 
     /// `step_in_two` on a two-thread pool gives the bits of `finish` then `step`.
     #[test]
     fn the_split_step_is_the_plain_step() {
-        let policy = Policy::new(
-            PolicyKind::Dgn,
-            &PolicyConfig::default(),
-            OBS_DIM,
-            6,
-            1,
-            &cpu(),
-        )
-        .unwrap();
-        let flat = FlatPolicy::from_policy(&policy);
+        let flat =
+            FlatPolicy::new(PolicyKind::Dgn, &PolicyConfig::default(), OBS_DIM, 6, 1).unwrap();
         let cfg = PpoConfig::default();
         let len = flat.layout.len;
         let mut rng = 12345u64;

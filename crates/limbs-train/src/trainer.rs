@@ -19,7 +19,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use limbs_policy::{cpu, ActionMode, Agent, FlatPolicy, Policy, RunningMeanStd};
+use limbs_policy::{ActionMode, Agent, FlatPolicy, RunningMeanStd};
 use limbs_sim::{evaluate, EvalSpec, VecEnv, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -176,7 +176,7 @@ pub fn resume(dir: &Path, opts: &RunOptions) -> Result<RunSummary, TrainError> {
             message: message.into(),
         });
     }
-    let loaded = checkpoint::load(&ckpt_path, &cpu())?;
+    let loaded = checkpoint::load(&ckpt_path)?;
     run_folder::check_resumed_config(dir, &loaded.meta.config)?;
     run(Start::Resumed(Box::new(loaded)), lock, opts)
 }
@@ -245,7 +245,7 @@ fn best_logged_score(dir: &Path) -> Result<f64, TrainError> {
 /// it is missing or unreadable, and reports the logged evaluation.
 fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, TrainError> {
     let final_path = dir.join("final.safetensors");
-    if checkpoint::load(&final_path, &cpu()).is_err() {
+    if checkpoint::load(&final_path).is_err() {
         eprintln!(
             "note: {} is missing or unreadable; writing it again from the last checkpoint",
             final_path.display()
@@ -254,7 +254,7 @@ fn finish_again(dir: &Path, loaded: &checkpoint::Loaded) -> Result<RunSummary, T
         meta.resume = None;
         checkpoint::save(
             &final_path,
-            &FlatPolicy::from_policy(&loaded.policy),
+            &loaded.policy,
             None,
             &loaded.obs_rms,
             &meta,
@@ -390,14 +390,14 @@ impl Run {
                     return Ok(Opened::Finished(Box::new(finish_again(&dir, &loaded)?)));
                 }
                 let loaded = *loaded;
-                saved_optimizer = loaded.optimizer.map(|o| (o, loaded.policy.clone()));
+                saved_optimizer = loaded.optimizer;
                 resume_state = loaded.resume;
                 let m = loaded.meta;
                 // Rows logged after the checkpoint are redone by the resumed run.
                 crate::metrics::truncate_after(&dir, "metrics", m.global_step)?;
                 crate::metrics::truncate_after(&dir, "eval", m.global_step)?;
                 (
-                    FlatPolicy::from_policy(&loaded.policy),
+                    loaded.policy,
                     loaded.obs_rms,
                     m.reward_scaler,
                     m.update,
@@ -409,11 +409,10 @@ impl Run {
                 let path = dir.join("config.toml");
                 limbs_sim::files::write_bytes_atomic(&path, cfg.to_toml_string().as_bytes())
                     .map_err(|e| io_err(&path, e))?;
-                let policy =
-                    Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed, &cpu())?;
+                let policy = FlatPolicy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, n, cfg.seed)?;
                 let rows = cfg.env.num_envs * n;
                 (
-                    FlatPolicy::from_policy(&policy),
+                    policy,
                     RunningMeanStd::new(OBS_DIM),
                     RewardScaler::new(rows, cfg.ppo.gamma),
                     0,
@@ -433,8 +432,8 @@ impl Run {
         )?
         .with_linger(ROLLOUT_LINGER);
         let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
-        if let Some((saved, burn_policy)) = &saved_optimizer {
-            checkpoint::restore_optimizer(&mut optim, saved, burn_policy, &ckpt_path)?;
+        if let Some(saved) = &saved_optimizer {
+            checkpoint::restore_optimizer(&mut optim, saved, &policy.layout, &ckpt_path)?;
         }
         let mut agent = Agent::new(policy.clone(), obs_rms, ActionMode::Sampled);
         agent.set_rng(ChaCha8Rng::seed_from_u64(stream_seed ^ 0x5EED));
@@ -711,9 +710,7 @@ mod tests {
     #[test]
     fn a_nan_loss_or_weight_is_divergence() {
         let cfg = TrainConfig::default();
-        let mut policy = FlatPolicy::from_policy(
-            &Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 6, 0, &cpu()).unwrap(),
-        );
+        let mut policy = FlatPolicy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 6, 0).unwrap();
         let fine = ppo::UpdateStats::default();
         assert_eq!(divergence(&fine, &policy), None);
         let nan_loss = ppo::UpdateStats {

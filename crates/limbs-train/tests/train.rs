@@ -1,7 +1,7 @@
 //! End-to-end tests of training: PPO learns a tiny task, checkpoints reload exactly,
 //! and a run is reproducible from its seed.
 
-use limbs_policy::{cpu, ActionMode, Agent, Policy, RunningMeanStd};
+use limbs_policy::{ActionMode, Agent, FlatPolicy, RunningMeanStd};
 use limbs_sim::{evaluate, EvalSpec, OBS_DIM};
 use limbs_train::load_model;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -80,8 +80,8 @@ fn ppo_learns_to_stand_a_limb_up_and_the_checkpoint_reloads_exactly() {
     let cfg = tiny("tiny");
     // The untrained policy, evaluated exactly as the trainer evaluates.
     let env_cfg = cfg.env_config().unwrap();
-    let fresh = Policy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 1, cfg.seed, &cpu()).unwrap();
-    let mut agent = Agent::from_policy(&fresh, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
+    let fresh = FlatPolicy::new(cfg.method.kind(), &cfg.policy, OBS_DIM, 1, cfg.seed).unwrap();
+    let mut agent = Agent::new(fresh, RunningMeanStd::new(OBS_DIM), ActionMode::Sampled);
     let spec = |seed| EvalSpec {
         episodes: 8,
         steps: 100,
@@ -181,7 +181,7 @@ fn resume_continues_exactly_where_a_stopped_run_left_off() {
     let wa = load_model(&tmp.join("whole")).unwrap();
     let wb = load_model(&tmp.join("split")).unwrap();
     let w2 = load_model(&tmp.join("two-threads")).unwrap();
-    let weights = |m: &limbs_train::Loaded| limbs_policy::checkpoint::export_policy(&m.policy);
+    let weights = |m: &limbs_train::Loaded| m.policy.named();
     let (ta, tb, t2) = (weights(&wa), weights(&wb), weights(&w2));
     assert!(
         ta.iter().zip(&tb).all(|(x, y)| x.data == y.data),

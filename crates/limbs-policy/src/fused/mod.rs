@@ -1,13 +1,12 @@
 //! The policies' fast path: every network kind as one flat parameter vector
 //! ([`FlatPolicy`]) with a hand-fused forward and backward pass on the `gemm` crate.
 //!
-//! burn builds an autodiff graph per operation; for networks this small (64 wide, a few
-//! hundred rows per minibatch) its bookkeeping costs more than the arithmetic (see
-//! BENCHMARKS.md, "Training profile"). This module does the same arithmetic with
-//! preallocated buffers: the training update and rollout inference use it, and its outputs
-//! and gradients are checked against burn's by the tests in `tests/fused.rs`. burn's
-//! [`crate::Policy`] stays the checkpoint and reference representation:
-//! [`FlatPolicy::from_policy`] and [`FlatPolicy::to_policy`] convert, value for value.
+//! An autodiff library builds a graph per operation; for networks this small (64 wide, a
+//! few hundred rows per minibatch) its bookkeeping costs more than the arithmetic. This
+//! module does the same arithmetic with preallocated buffers: training, acting and
+//! checkpoints all use it. Its outputs and gradients are held to burn's autodiff by the
+//! `limbs-reference` crate's tests, and `cargo bench -p limbs-reference` measures what it
+//! gains over burn.
 
 pub mod linalg;
 mod network;

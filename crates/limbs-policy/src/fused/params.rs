@@ -1,14 +1,18 @@
-//! The parameters of a policy as one flat `f32` vector, and where each tensor lies in it.
+//! The parameters of a policy as one flat `f32` vector, where each tensor lies in it, and
+//! how a fresh policy is initialised.
 //!
-//! The order is the checkpoint's ([`crate::checkpoint::export_policy`]): `main.layers.{k}.weight`
-//! (`[in, out]`, row-major), `main.layers.{k}.bias`, then `up.layers.*` for `dgn-both`, then
-//! `log_std`. Gradients and optimiser state use the same layout.
+//! The order is the checkpoint's: `main.layers.{k}.weight` (`[in, out]`, row-major),
+//! `main.layers.{k}.bias`, then `up.layers.*` for `dgn-both`, then `log_std` (`[3]`).
+//! Gradients and optimiser state use the same layout.
 
 use std::ops::Range;
 
-use crate::checkpoint::{export_policy, import_policy, NamedTensor};
-use crate::{Policy, PolicyConfig, PolicyError, PolicyKind};
-use burn::prelude::Device;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::checkpoint::NamedTensor;
+use crate::config::OUT_DIM;
+use crate::{PolicyConfig, PolicyError, PolicyKind};
 
 /// One fully connected layer: `y = x · W + b` with `W` `fan_in × fan_out`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -61,6 +65,79 @@ pub struct Layout {
 }
 
 impl Layout {
+    /// The layout of a `kind` network of size `cfg` for limbs with `obs_dim` observations;
+    /// `num_limbs` is the fixed limb count of a monolithic policy (ignored by the DGN kinds).
+    pub fn new(
+        kind: PolicyKind,
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        num_limbs: usize,
+    ) -> Result<Self, PolicyError> {
+        cfg.validate()?;
+        if kind == PolicyKind::Monolithic && num_limbs == 0 {
+            return Err(PolicyError::InvalidConfig {
+                field: "num_limbs".into(),
+                value: "0".into(),
+                expected: "at least 1 for a monolithic policy".into(),
+            });
+        }
+        let m = cfg.message_dim;
+        let dims = |input: usize, output: usize| {
+            let mut d = vec![input];
+            d.extend(std::iter::repeat_n(cfg.hidden, cfg.layers - 1));
+            d.push(output);
+            d
+        };
+        let (main, up) = match kind {
+            PolicyKind::Monolithic => (dims(obs_dim * num_limbs, OUT_DIM * num_limbs), None),
+            PolicyKind::DgnBoth => (
+                dims(obs_dim + 2 * m, OUT_DIM + m),
+                Some(dims(obs_dim + m, m)),
+            ),
+            PolicyKind::Dgn | PolicyKind::DgnNoMsg | PolicyKind::DgnTopDown => {
+                (dims(obs_dim + m, OUT_DIM + m), None)
+            }
+        };
+        let mut tensors = Vec::new();
+        let mut len = 0usize;
+        let mut push = |name: String, shape: Vec<usize>| {
+            let start = len;
+            len += shape.iter().product::<usize>();
+            tensors.push((name, start..len, shape));
+            start
+        };
+        let mut net = |prefix: &str, dims: &[usize]| NetLayout {
+            layers: dims
+                .windows(2)
+                .enumerate()
+                .map(|(k, w)| LayerSpan {
+                    weight: push(format!("{prefix}.layers.{k}.weight"), vec![w[0], w[1]]),
+                    bias: push(format!("{prefix}.layers.{k}.bias"), vec![w[1]]),
+                    fan_in: w[0],
+                    fan_out: w[1],
+                })
+                .collect(),
+        };
+        let main = net("main", &main);
+        let up = up.map(|dims| net("up", &dims));
+        let log_std = push("log_std".into(), vec![3]);
+        Ok(Self {
+            kind,
+            obs_dim,
+            message_dim: m,
+            num_limbs: if kind == PolicyKind::Monolithic {
+                num_limbs
+            } else {
+                0
+            },
+            main,
+            up,
+            log_std,
+            tensors,
+            len,
+        })
+    }
+
     /// The architecture, as a [`PolicyConfig`] (initialisation fields at their defaults).
     pub fn config(&self) -> PolicyConfig {
         PolicyConfig {
@@ -72,26 +149,6 @@ impl Layout {
     }
 }
 
-fn net_layout(prefix: &str, tensors: &[NamedTensor], offsets: &[usize]) -> Option<NetLayout> {
-    let mut layers = Vec::new();
-    for k in 0.. {
-        let w = format!("{prefix}.layers.{k}.weight");
-        let Some(iw) = tensors.iter().position(|t| t.name == w) else {
-            break;
-        };
-        let b = format!("{prefix}.layers.{k}.bias");
-        let ib = tensors.iter().position(|t| t.name == b)?;
-        let shape = &tensors[iw].shape;
-        layers.push(LayerSpan {
-            weight: offsets[iw],
-            bias: offsets[ib],
-            fan_in: shape[0],
-            fan_out: shape[1],
-        });
-    }
-    (!layers.is_empty()).then_some(NetLayout { layers })
-}
-
 /// A policy's parameters, flat, with their layout.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FlatPolicy {
@@ -101,40 +158,129 @@ pub struct FlatPolicy {
     pub values: Vec<f32>,
 }
 
-impl FlatPolicy {
-    /// The parameters of `policy`.
-    pub fn from_policy(policy: &Policy) -> Self {
-        let tensors = export_policy(policy);
-        let mut offsets = Vec::with_capacity(tensors.len());
-        let mut values = Vec::new();
-        let mut spans = Vec::new();
-        for t in &tensors {
-            offsets.push(values.len());
-            spans.push((
-                t.name.clone(),
-                values.len()..values.len() + t.data.len(),
-                t.shape.clone(),
-            ));
-            values.extend_from_slice(&t.data);
+/// Draws one fully connected layer's initial values into `values`: PyTorch's default
+/// `nn.Linear` initialisation, U(±1/√fan_in), weights (row-major `[in, out]`) then biases,
+/// times `gain(column)`; `bias` (when given) then replaces the drawn biases.
+fn init_layer(
+    rng: &mut ChaCha8Rng,
+    span: &LayerSpan,
+    gain: &dyn Fn(usize) -> f32,
+    bias: Option<&[f32]>,
+    values: &mut [f32],
+) {
+    let k = 1.0 / (span.fan_in as f32).sqrt();
+    let w = &mut values[span.weight..span.weight + span.fan_in * span.fan_out];
+    for (i, v) in w.iter_mut().enumerate() {
+        *v = rng.random_range(-k..k) * gain(i % span.fan_out);
+    }
+    let b = &mut values[span.bias..span.bias + span.fan_out];
+    for (c, v) in b.iter_mut().enumerate() {
+        *v = rng.random_range(-k..k) * gain(c);
+    }
+    if let Some(fixed) = bias {
+        for (dst, src) in b.iter_mut().zip(fixed) {
+            *dst = *src;
         }
-        let main = net_layout("main", &tensors, &offsets).expect("a policy has a main network");
-        let up = net_layout("up", &tensors, &offsets);
-        let log_std = offsets[tensors
-            .iter()
-            .position(|t| t.name == "log_std")
-            .expect("a policy has log_std")];
-        let layout = Layout {
-            kind: policy.kind(),
-            obs_dim: policy.obs_dim(),
-            message_dim: policy.message_dim(),
-            num_limbs: policy.num_limbs(),
-            main,
-            up,
-            log_std,
-            tensors: spans,
-            len: values.len(),
+    }
+}
+
+/// Draws an MLP's initial values: the last layer's first `head_cols` columns (actions and
+/// values) start 10x smaller, so that the initial policy is near its biases (`out_bias`);
+/// message columns keep gain 1.
+fn init_net(
+    rng: &mut ChaCha8Rng,
+    net: &NetLayout,
+    head_cols: usize,
+    out_bias: Option<&[f32]>,
+    values: &mut [f32],
+) {
+    let last = net.layers.len() - 1;
+    let head = move |c: usize| if c < head_cols { 0.1 } else { 1.0 };
+    let one = |_: usize| 1.0;
+    for (k, span) in net.layers.iter().enumerate() {
+        if k == last {
+            init_layer(rng, span, &head, out_bias, values);
+        } else {
+            init_layer(rng, span, &one, None, values);
+        }
+    }
+}
+
+impl FlatPolicy {
+    /// A freshly initialised `kind` network of size `cfg` for limbs with `obs_dim`
+    /// observations (`num_limbs`: the limb count of a monolithic policy), its random draws
+    /// from `ChaCha8Rng::seed_from_u64(seed)`: the message network of `dgn-both` first,
+    /// then the action network, layer by layer (weights, then biases). The output biases
+    /// start at the config's link and unlink logits, the torque log-stds at
+    /// `cfg.init_log_std`.
+    pub fn new(
+        kind: PolicyKind,
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        num_limbs: usize,
+        seed: u64,
+    ) -> Result<Self, PolicyError> {
+        let layout = Layout::new(kind, cfg, obs_dim, num_limbs)?;
+        let mut values = vec![0.0f32; layout.len];
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let head_bias = |rows: usize, messages: usize| {
+            let mut b = Vec::with_capacity(rows * OUT_DIM + messages);
+            for _ in 0..rows {
+                b.extend([
+                    0.0,
+                    0.0,
+                    0.0,
+                    cfg.init_link_logit,
+                    cfg.init_unlink_logit,
+                    0.0,
+                ]);
+            }
+            b.extend(std::iter::repeat_n(0.0, messages));
+            b
         };
-        Self { layout, values }
+        if let Some(up) = &layout.up {
+            init_net(&mut rng, up, 0, None, &mut values);
+        }
+        let (head_cols, bias) = match kind {
+            PolicyKind::Monolithic => (OUT_DIM * num_limbs, head_bias(num_limbs, 0)),
+            _ => (OUT_DIM, head_bias(1, cfg.message_dim)),
+        };
+        init_net(&mut rng, &layout.main, head_cols, Some(&bias), &mut values);
+        values[layout.log_std..layout.log_std + 3].fill(cfg.init_log_std);
+        Ok(Self { layout, values })
+    }
+
+    /// A `kind` network of size `cfg` (for `obs_dim` observations, `num_limbs` limbs of a
+    /// monolithic policy) holding `tensors` (a checkpoint's, by name). Every tensor of the
+    /// layout must be there with its shape and finite values; the error names the tensor.
+    pub fn from_named(
+        kind: PolicyKind,
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        num_limbs: usize,
+        tensors: &[NamedTensor],
+    ) -> Result<Self, PolicyError> {
+        let layout = Layout::new(kind, cfg, obs_dim, num_limbs)?;
+        let mut values = vec![0.0f32; layout.len];
+        for (name, range, shape) in &layout.tensors {
+            let t = tensors
+                .iter()
+                .find(|t| &t.name == name)
+                .ok_or_else(|| PolicyError::Checkpoint(format!("missing tensor `{name}`")))?;
+            if &t.shape != shape || t.data.len() != range.len() {
+                return Err(PolicyError::Checkpoint(format!(
+                    "`{name}` has shape {:?}, the policy needs {shape:?}",
+                    t.shape
+                )));
+            }
+            if let Some(v) = t.data.iter().find(|v| !v.is_finite()) {
+                return Err(PolicyError::Checkpoint(format!(
+                    "`{name}` holds {v}: the weights are not finite (a diverged run)"
+                )));
+            }
+            values[range.clone()].copy_from_slice(&t.data);
+        }
+        Ok(Self { layout, values })
     }
 
     /// The torque log-stds.
@@ -154,21 +300,6 @@ impl FlatPolicy {
                 data: self.values[range.clone()].to_vec(),
             })
             .collect()
-    }
-
-    /// A burn [`Policy`] holding these parameters (for checkpoints and the reference path).
-    pub fn to_policy(&self, device: &Device) -> Result<Policy, PolicyError> {
-        let l = &self.layout;
-        let mut policy = Policy::new(
-            l.kind,
-            &l.config(),
-            l.obs_dim,
-            l.num_limbs.max(1),
-            0,
-            device,
-        )?;
-        import_policy(&mut policy, &self.named(), device)?;
-        Ok(policy)
     }
 
     /// The name of the first tensor holding a NaN or an infinity, if any.

@@ -28,9 +28,11 @@ mod rewards;
 mod rng_state;
 mod sensors;
 mod spawning;
+mod upright;
 
 use rewards::AssemblySnapshot;
 pub use rng_state::RngState;
+pub use upright::UprightController;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -39,7 +41,6 @@ use rapier3d::prelude::*;
 
 use crate::config::{Actuation, EnvConfig, Morphology, SensorFrame, Task, UnlinkContacts};
 use crate::contacts::ContactExclusions;
-use crate::controllers::{Controller, UprightController};
 use crate::error::{SimError, SimResult};
 use crate::graph::AssemblyGraph;
 use crate::limb::{dist2, point_segment_distance, segment_segment_distance, LimbState};
@@ -234,10 +235,10 @@ impl Env {
     /// `episode.max_steps` is; stops early if the guard rails fire. The caller then clears
     /// the episode's stats and rewards.
     fn raise_before_start(&mut self, steps: usize) {
-        let mut controller = UprightController::default();
+        let controller = UprightController::default();
         let mut actions = vec![LimbAction::default(); self.bodies.len()];
         for _ in 0..steps {
-            controller.act(self, &mut actions);
+            controller.act_on(self.limb_states(), self.cfg.limb.max_torque, &mut actions);
             // Not the episode's steps: they never count towards `episode.max_steps`.
             self.stats.length = 0;
             self.done = false;
@@ -425,8 +426,23 @@ fn to_vec(a: [f32; 3]) -> Vector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controllers::{Controller, RandomController};
     use crate::scenario;
+
+    /// Random actions: uniform torques in [−1, 1]³, `link` with probability 0.3 and
+    /// `unlink` with 0.02 per limb and step (the draws of `controllers::RandomController`).
+    fn random_actions(rng: &mut ChaCha8Rng, actions: &mut [LimbAction]) {
+        for a in actions.iter_mut() {
+            *a = LimbAction {
+                torque: [
+                    rng.random_range(-1.0..=1.0),
+                    rng.random_range(-1.0..=1.0),
+                    rng.random_range(-1.0..=1.0),
+                ],
+                link: rng.random::<f32>() < 0.3,
+                unlink: rng.random::<f32>() < 0.02,
+            };
+        }
+    }
 
     /// Runs random actions in a crowded arena of `n` limbs and checks, every step, that no
     /// docked parent–child pair and no pair of siblings has an active contact, while other
@@ -446,13 +462,12 @@ mod tests {
             ])
             .unwrap();
         let mut env = Env::new(cfg, 3).unwrap();
-        let mut policy = RandomController::new(4);
-        policy.p_link = 0.3;
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut actions = vec![LimbAction::default(); n];
         let (mut siblings_seen, mut others_touching, mut held) = (0, 0, 0);
         let half = env.cfg.limb.half_segment();
         for _ in 0..400 {
-            policy.act(&env, &mut actions);
+            random_actions(&mut rng, &mut actions);
             env.step(&actions).unwrap();
             let touching = |a: usize, b: usize| {
                 env.world

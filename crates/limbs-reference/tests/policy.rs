@@ -1,9 +1,11 @@
-//! Tests of the policy networks: message flow, gradients, log-probabilities, checkpoints.
+//! Tests of the reference networks: message flow, gradients against finite differences,
+//! log-probabilities, named tensors.
 
 use burn::prelude::*;
-use limbs_policy::checkpoint::{export_policy, import_policy};
-use limbs_policy::dist::{log_prob, sample};
+use limbs_policy::dist::sample;
 use limbs_policy::*;
+use limbs_reference::dist::log_prob;
+use limbs_reference::{cpu, Policy, ToDevice};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -88,13 +90,13 @@ fn messages_flow_from_descendants_and_not_without_messages() {
 /// are large enough for finite differences in f32.
 fn amplified(kind: PolicyKind, k: f32, device: &Device) -> Policy {
     let mut p = policy(kind, device);
-    let mut t = export_policy(&p);
+    let mut t = p.named();
     for x in &mut t {
         if x.name != "log_std" {
             x.data.iter_mut().for_each(|v| *v *= k);
         }
     }
-    import_policy(&mut p, &t, device).unwrap();
+    p.load_named(&t).unwrap();
     p
 }
 
@@ -213,7 +215,7 @@ fn save_then_load_gives_identical_outputs() {
     let device = cpu();
     for kind in [PolicyKind::Dgn, PolicyKind::DgnBoth, PolicyKind::Monolithic] {
         let p = policy(kind, &device);
-        let tensors = export_policy(&p);
+        let tensors = p.named();
         let cfg = PolicyConfig {
             hidden: 16,
             message_dim: 4,
@@ -230,7 +232,7 @@ fn save_then_load_gives_identical_outputs() {
             run(&p, &obs, &parents, &device),
             run(&q, &obs, &parents, &device)
         );
-        import_policy(&mut q, &tensors, &device).unwrap();
+        q.load_named(&tensors).unwrap();
         assert_eq!(
             run(&p, &obs, &parents, &device),
             run(&q, &obs, &parents, &device)
