@@ -15,7 +15,7 @@
 //! * [`dist`] — the action distribution (Gaussian torques, Bernoulli link/unlink).
 //! * [`checkpoint`] — named tensors for safetensors files.
 //! * [`Method`] — what the paper compares: a network kind on a body (self-assembling or a
-//!   fixed chain); [`Method::ALL`] is the one list of methods.
+//!   fixed chain); [`METHODS`] is the one table of methods (name, network, body, colour).
 //! * [`Agent`] — acting: a policy, its observation normaliser ([`normalize`]) and the
 //!   action distribution behind one call; a `limbs_sim::Controller`.
 //!
@@ -34,7 +34,7 @@ pub mod plan;
 pub use agent::{ActionMode, Agent};
 pub use config::{PolicyConfig, PolicyKind, OUT_DIM};
 pub use fused::{FlatPolicy, Workspace};
-pub use method::{Body, Method};
+pub use method::{Body, Method, MethodSpec, METHODS};
 pub use normalize::{RunningMeanStd, OBS_CLIP};
 pub use plan::LevelPlan;
 

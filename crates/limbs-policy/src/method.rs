@@ -1,7 +1,8 @@
 //! Methods: what the paper compares. A method is a network ([`PolicyKind`]) run on a body
 //! ([`Body`]): the self-assembling limbs, or one fixed chain of them.
 //!
-//! [`Method::ALL`] is the one list of methods, in the column order of the paper's tables;
+//! [`METHODS`] is the one table of methods (name, network, body, figure colour), in the
+//! column order of the paper's tables ([`Method::ALL`]);
 //! configs, model folders (`<task>/<method>/seed<k>/`), the evaluation suite and the plots
 //! all name methods by [`Method::name`].
 
@@ -64,36 +65,24 @@ impl Method {
         Method::DgnStatic,
     ];
 
+    /// This method's row of [`METHODS`].
+    pub const fn spec(self) -> &'static MethodSpec {
+        &METHODS[self as usize]
+    }
+
     /// The name used in configs, model folders and tables (`monolithic-fixed`).
     pub const fn name(self) -> &'static str {
-        match self {
-            Method::Dgn => "dgn",
-            Method::DgnNoMsg => "dgn-nomsg",
-            Method::DgnTopDown => "dgn-topdown",
-            Method::DgnBoth => "dgn-both",
-            Method::MonolithicDynamic => "monolithic-dynamic",
-            Method::MonolithicFixed => "monolithic-fixed",
-            Method::DgnStatic => "dgn-static",
-        }
+        self.spec().name
     }
 
     /// The network.
-    pub fn kind(self) -> PolicyKind {
-        match self {
-            Method::Dgn | Method::DgnStatic => PolicyKind::Dgn,
-            Method::DgnNoMsg => PolicyKind::DgnNoMsg,
-            Method::DgnTopDown => PolicyKind::DgnTopDown,
-            Method::DgnBoth => PolicyKind::DgnBoth,
-            Method::MonolithicDynamic | Method::MonolithicFixed => PolicyKind::Monolithic,
-        }
+    pub const fn kind(self) -> PolicyKind {
+        self.spec().kind
     }
 
     /// The body.
-    pub fn body(self) -> Body {
-        match self {
-            Method::MonolithicFixed | Method::DgnStatic => Body::FixedChain,
-            _ => Body::Dynamic,
-        }
+    pub const fn body(self) -> Body {
+        self.spec().body
     }
 
     /// The method of a network on a body, if the paper has one (the message variants
@@ -168,9 +157,95 @@ impl From<Method> for String {
     }
 }
 
+/// A method in one row: everything that differs between methods, so that a new method is
+/// a variant of [`Method`] and a row of [`METHODS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MethodSpec {
+    /// The method.
+    pub method: Method,
+    /// The name in configs, model folders and tables.
+    pub name: &'static str,
+    /// The network.
+    pub kind: PolicyKind,
+    /// The body its limbs have.
+    pub body: Body,
+    /// Its colour in every figure (sRGB, 0–255).
+    pub colour: [u8; 3],
+    /// What it is, in the paper's words where it has them.
+    pub summary: &'static str,
+}
+
+/// Every method, in the column order of the tables (the order of [`Method`]'s variants).
+pub static METHODS: [MethodSpec; 7] = [
+    MethodSpec {
+        method: Method::Dgn,
+        name: "dgn",
+        kind: PolicyKind::Dgn,
+        body: Body::Dynamic,
+        colour: [214, 39, 40],
+        summary: "the paper's Dynamic Graph Network: bottom-up messages, self-assembling limbs",
+    },
+    MethodSpec {
+        method: Method::DgnNoMsg,
+        name: "dgn-nomsg",
+        kind: PolicyKind::DgnNoMsg,
+        body: Body::Dynamic,
+        colour: [255, 127, 14],
+        summary: "DGN without messages (the paper's Algorithm 3), self-assembling",
+    },
+    MethodSpec {
+        method: Method::DgnTopDown,
+        name: "dgn-topdown",
+        kind: PolicyKind::DgnTopDown,
+        body: Body::Dynamic,
+        colour: [140, 86, 75],
+        summary: "DGN with top-down messages, self-assembling",
+    },
+    MethodSpec {
+        method: Method::DgnBoth,
+        name: "dgn-both",
+        kind: PolicyKind::DgnBoth,
+        body: Body::Dynamic,
+        colour: [227, 119, 194],
+        summary: "DGN with messages both ways, self-assembling",
+    },
+    MethodSpec {
+        method: Method::MonolithicDynamic,
+        name: "monolithic-dynamic",
+        kind: PolicyKind::Monolithic,
+        body: Body::Dynamic,
+        colour: [31, 119, 180],
+        summary: "monolithic policy, dynamic graph",
+    },
+    MethodSpec {
+        method: Method::MonolithicFixed,
+        name: "monolithic-fixed",
+        kind: PolicyKind::Monolithic,
+        body: Body::FixedChain,
+        colour: [44, 160, 44],
+        summary: "monolithic policy, fixed graph (a straight chain of the limbs)",
+    },
+    MethodSpec {
+        method: Method::DgnStatic,
+        name: "dgn-static",
+        kind: PolicyKind::Dgn,
+        body: Body::FixedChain,
+        colour: [148, 103, 189],
+        summary: "modular DGN policy on the static morphology (a straight chain of the limbs)",
+    },
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_table_has_one_row_per_method_in_order() {
+        assert_eq!(METHODS.len(), Method::ALL.len());
+        for (k, (row, m)) in METHODS.iter().zip(Method::ALL).enumerate() {
+            assert_eq!((row.method, m as usize), (m, k));
+        }
+    }
 
     #[test]
     fn names_round_trip_and_unknown_names_list_the_valid_ones() {

@@ -143,16 +143,13 @@ where
 
 /// Colour of a method, stable across figures.
 pub fn method_color(method: &str) -> RGBColor {
-    // By name, so that a folder that is no method still gets a colour.
-    match method {
-        "dgn" => RGBColor(214, 39, 40),
-        "dgn-nomsg" => RGBColor(255, 127, 14),
-        "dgn-static" => RGBColor(148, 103, 189),
-        "dgn-topdown" => RGBColor(140, 86, 75),
-        "dgn-both" => RGBColor(227, 119, 194),
-        "monolithic-dynamic" => RGBColor(31, 119, 180),
-        "monolithic-fixed" => RGBColor(44, 160, 44),
-        _ => RGBColor(90, 90, 90),
+    // By name, so that a folder that is no method still gets a colour (grey).
+    match method.parse::<limbs_policy::Method>() {
+        Ok(m) => {
+            let [r, g, b] = m.spec().colour;
+            RGBColor(r, g, b)
+        }
+        Err(_) => RGBColor(90, 90, 90),
     }
 }
 

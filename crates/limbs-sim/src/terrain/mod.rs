@@ -7,13 +7,34 @@
 //! missing tile (a hole) drops to the pit floor, a slab at `z = −pit_depth` that extends
 //! [`PIT_MARGIN`] metres beyond the grid on every side and is closed by walls
 //! [`PIT_WALL_HEIGHT`] metres above the highest tile: nothing falls forever or wanders off.
+//!
+//! Each generator is one file: its parameters and its [`TileHeights`] rule (the height of
+//! each tile, its checks, its spawn band). A new ground is a new file, a variant of
+//! [`Generator`] and its arm in [`Generator::tiles`].
 
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimResult;
 use crate::validate::check;
+
+mod bimodal;
+mod bumpy;
+mod flat;
+mod gaps;
+mod generator;
+mod hurdles;
+mod stairs;
+mod valley;
+
+pub use bimodal::BimodalParams;
+pub use bumpy::BumpyParams;
+pub use flat::Flat;
+pub use gaps::GapsParams;
+pub use generator::{Tile, TileHeights};
+pub use hurdles::HurdlesParams;
+pub use stairs::StairsParams;
+pub use valley::ValleyParams;
 
 /// Largest side (m) of a merged ground box; see [`Terrain::boxes`].
 pub const MAX_BOX_SIDE: f32 = 4.0;
@@ -106,132 +127,19 @@ pub enum Generator {
     Valley(ValleyParams),
 }
 
-/// Parameters of [`Generator::Bumpy`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct BumpyParams {
-    /// Highest tile top in metres. Default 0.15.
-    pub max_height: f32,
-}
-impl Default for BumpyParams {
-    fn default() -> Self {
-        Self { max_height: 0.15 }
-    }
-}
-
-/// Parameters of [`Generator::Bimodal`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct BimodalParams {
-    /// Upper bound of the low mode (m). Default 0.1.
-    pub low_max: f32,
-    /// Lower bound of the high mode (m). Default 0.25.
-    pub high_min: f32,
-    /// Upper bound of the high mode (m). Default 0.35.
-    pub high_max: f32,
-    /// Probability that a tile belongs to the high mode. Default 0.3.
-    pub p_high: f32,
-}
-impl Default for BimodalParams {
-    fn default() -> Self {
-        Self {
-            low_max: 0.1,
-            high_min: 0.25,
-            high_max: 0.35,
-            p_high: 0.3,
+impl Generator {
+    /// The generator's tile rule.
+    pub fn tiles(&self) -> &dyn TileHeights {
+        match self {
+            Generator::Flat {} => &Flat,
+            Generator::Bumpy(p) => p,
+            Generator::Bimodal(p) => p,
+            Generator::Stairs(p) => p,
+            Generator::Hurdles(p) => p,
+            Generator::Gaps(p) => p,
+            Generator::Valley(p) => p,
         }
     }
-}
-
-/// Parameters of [`Generator::Stairs`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct StairsParams {
-    /// Rise of one step (m). Default 0.1.
-    pub step_height: f32,
-    /// Rows of tiles per step. Default 1.
-    pub rows_per_step: usize,
-}
-impl Default for StairsParams {
-    fn default() -> Self {
-        Self {
-            step_height: 0.1,
-            rows_per_step: 1,
-        }
-    }
-}
-
-/// Parameters of [`Generator::Hurdles`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct HurdlesParams {
-    /// Height of a hurdle (m). Default 0.25.
-    pub height: f32,
-    /// Rows in one period. Default 4.
-    pub period_rows: usize,
-    /// Raised rows at the start of each period. Default 1.
-    pub hurdle_rows: usize,
-}
-impl Default for HurdlesParams {
-    fn default() -> Self {
-        Self {
-            height: 0.25,
-            period_rows: 4,
-            hurdle_rows: 1,
-        }
-    }
-}
-
-/// Parameters of [`Generator::Gaps`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GapsParams {
-    /// Solid rows of each period. Default 2.
-    pub platform_rows: usize,
-    /// Removed rows of each period. Default 1.
-    pub gap_rows: usize,
-}
-impl Default for GapsParams {
-    fn default() -> Self {
-        Self {
-            platform_rows: 2,
-            gap_rows: 1,
-        }
-    }
-}
-
-/// Parameters of [`Generator::Valley`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ValleyParams {
-    /// Width of the corridor in tiles. Default 4.
-    pub corridor_tiles: usize,
-    /// Height of the walls (m). Default 1.0.
-    pub wall_height: f32,
-    /// Highest bump of the corridor floor (m). Default 0.15.
-    pub bump_height: f32,
-}
-impl Default for ValleyParams {
-    fn default() -> Self {
-        Self {
-            corridor_tiles: 4,
-            wall_height: 1.0,
-            bump_height: 0.15,
-        }
-    }
-}
-
-fn check_height(field: &str, v: f32) -> SimResult<()> {
-    check(
-        v.is_finite() && (0.0..=20.0).contains(&v),
-        field,
-        v,
-        "a height in [0, 20] m",
-    )
-}
-
-fn check_rows(field: &str, v: usize) -> SimResult<()> {
-    check((1..=1000).contains(&v), field, v, "an integer in 1..=1000")
 }
 
 impl TerrainConfig {
@@ -302,67 +210,14 @@ impl TerrainConfig {
                 &format!("a coordinate in [-{MAX_COORDINATE}, {MAX_COORDINATE}] m"),
             )?;
         }
-        let g = "terrain.generator";
-        match &self.generator {
-            Generator::Flat {} => {}
-            Generator::Bumpy(p) => check_height(&format!("{g}.max_height"), p.max_height)?,
-            Generator::Bimodal(p) => {
-                check_height(&format!("{g}.low_max"), p.low_max)?;
-                check_height(&format!("{g}.high_min"), p.high_min)?;
-                check_height(&format!("{g}.high_max"), p.high_max)?;
-                check(
-                    p.high_max >= p.high_min,
-                    &format!("{g}.high_max"),
-                    p.high_max,
-                    "a height >= high_min",
-                )?;
-                check(
-                    p.p_high.is_finite() && (0.0..=1.0).contains(&p.p_high),
-                    &format!("{g}.p_high"),
-                    p.p_high,
-                    "a probability in [0, 1]",
-                )?;
-            }
-            Generator::Stairs(p) => {
-                check_height(&format!("{g}.step_height"), p.step_height)?;
-                check_rows(&format!("{g}.rows_per_step"), p.rows_per_step)?;
-            }
-            Generator::Hurdles(p) => {
-                check_height(&format!("{g}.height"), p.height)?;
-                check_rows(&format!("{g}.period_rows"), p.period_rows)?;
-                check(
-                    p.hurdle_rows <= p.period_rows,
-                    &format!("{g}.hurdle_rows"),
-                    p.hurdle_rows,
-                    "an integer in 0..=period_rows",
-                )?;
-            }
-            Generator::Gaps(p) => {
-                check_rows(&format!("{g}.platform_rows"), p.platform_rows)?;
-                check_rows(&format!("{g}.gap_rows"), p.gap_rows)?;
-            }
-            Generator::Valley(p) => {
-                check_rows(&format!("{g}.corridor_tiles"), p.corridor_tiles)?;
-                check(
-                    p.corridor_tiles <= self.tiles_y,
-                    &format!("{g}.corridor_tiles"),
-                    p.corridor_tiles,
-                    "at most terrain.tiles_y",
-                )?;
-                check_height(&format!("{g}.wall_height"), p.wall_height)?;
-                check_height(&format!("{g}.bump_height"), p.bump_height)?;
-            }
-        }
+        self.generator.tiles().validate("terrain.generator", self)?;
         Ok(())
     }
 
     /// Half-width (m, along Y) of the band in which limbs may spawn: the corridor of a
     /// valley, else the whole grid.
     pub fn spawn_half_width(&self) -> f32 {
-        let tiles = match &self.generator {
-            Generator::Valley(p) => p.corridor_tiles,
-            _ => self.tiles_y,
-        };
+        let tiles = self.generator.tiles().spawn_tiles(self);
         0.5 * tiles as f32 * self.tile_size
     }
 }
@@ -484,58 +339,20 @@ impl Terrain {
             .feature_start
             .map(|f| ((f - cfg.x_min) / ts).ceil().max(0.0) as usize)
             .unwrap_or(0);
+        let generator = cfg.generator.tiles();
         for iy in 0..ny {
             for ix in 0..nx {
                 let h = &mut heights[iy * nx + ix];
-                let is_feature = ix >= feature_row0;
-                let row = ix.saturating_sub(feature_row0);
-                *h = match &cfg.generator {
-                    Generator::Flat {} => Some(0.0),
-                    Generator::Bumpy(p) => Some(if is_feature {
-                        rng.random::<f32>() * p.max_height
-                    } else {
-                        0.0
-                    }),
-                    Generator::Bimodal(p) => Some(if !is_feature {
-                        0.0
-                    } else if rng.random::<f32>() < p.p_high {
-                        p.high_min + rng.random::<f32>() * (p.high_max - p.high_min)
-                    } else {
-                        rng.random::<f32>() * p.low_max
-                    }),
-                    Generator::Stairs(p) => Some(if is_feature {
-                        (row / p.rows_per_step + 1) as f32 * p.step_height
-                    } else {
-                        0.0
-                    }),
-                    Generator::Hurdles(p) => {
-                        Some(if is_feature && row % p.period_rows < p.hurdle_rows {
-                            p.height
-                        } else {
-                            0.0
-                        })
-                    }
-                    Generator::Gaps(p) => {
-                        let period = p.platform_rows + p.gap_rows;
-                        // The first feature rows are a gap, so that the spawn platform ends in one.
-                        if is_feature && row % period < p.gap_rows {
-                            None
-                        } else {
-                            Some(0.0)
-                        }
-                    }
-                    Generator::Valley(p) => {
-                        let lo = (ny - p.corridor_tiles) / 2;
-                        let inside = iy >= lo && iy < lo + p.corridor_tiles;
-                        Some(if !inside {
-                            p.wall_height
-                        } else if is_feature {
-                            rng.random::<f32>() * p.bump_height
-                        } else {
-                            0.0
-                        })
-                    }
-                };
+                *h = generator.height(
+                    &Tile {
+                        ix,
+                        iy,
+                        row: ix.saturating_sub(feature_row0),
+                        is_feature: ix >= feature_row0,
+                        tiles_y: ny,
+                    },
+                    rng,
+                );
             }
         }
         Self {
