@@ -107,8 +107,8 @@ fn git_revision() -> String {
 /// ([`VecEnv::with_linger`]; the collector sends them back at the end of the rollout).
 /// Between two steps the loop acts on one thread for tens of microseconds, long enough for
 /// an idle rayon thread to fall asleep, and waking it again cost about 50 µs a step on this
-/// project's 2-vCPU VM (BENCHMARKS.md, "Keeping the second thread awake"). No effect on
-/// results, none with one thread.
+/// project's 2-vCPU machine (BENCHMARKS.md as of commit 9ee14cf, "Keeping the second thread
+/// awake"). No effect on results, none with one thread.
 pub const ROLLOUT_LINGER: std::time::Duration = std::time::Duration::from_millis(1);
 
 /// The seed of a run's periodic evaluations: fixed per run, apart from its training streams.

@@ -82,22 +82,7 @@ impl Layout {
             });
         }
         let m = cfg.message_dim;
-        let dims = |input: usize, output: usize| {
-            let mut d = vec![input];
-            d.extend(std::iter::repeat_n(cfg.hidden, cfg.layers - 1));
-            d.push(output);
-            d
-        };
-        let (main, up) = match kind {
-            PolicyKind::Monolithic => (dims(obs_dim * num_limbs, OUT_DIM * num_limbs), None),
-            PolicyKind::DgnBoth => (
-                dims(obs_dim + 2 * m, OUT_DIM + m),
-                Some(dims(obs_dim + m, m)),
-            ),
-            PolicyKind::Dgn | PolicyKind::DgnNoMsg | PolicyKind::DgnTopDown => {
-                (dims(obs_dim + m, OUT_DIM + m), None)
-            }
-        };
+        let (main, up) = super::network::unit(kind).widths(cfg, obs_dim, num_limbs);
         let mut tensors = Vec::new();
         let mut len = 0usize;
         let mut push = |name: String, shape: Vec<usize>| {

@@ -1,4 +1,5 @@
-//! The fused forward and backward pass of every policy kind over a batch of limb rows.
+//! The fused forward and backward pass of every policy kind over a batch of limb rows: the
+//! shared machinery here, each kind in a file of its own behind [`NetworkKind`].
 //!
 //! Rows are put in level order once per batch (roots first, then depth 1, ...: the levels
 //! of [`crate::LevelPlan`]), so that a level is a contiguous block of rows: the observation
@@ -19,9 +20,65 @@ use super::linalg::{
     matmul, matmul_bias, matmul_rows, matmul_tn, matmul_tn_rows, Accumulate, MatMut, MatRef,
 };
 use super::params::{FlatPolicy, NetLayout};
-use crate::{PolicyKind, OUT_DIM};
+use crate::{PolicyConfig, PolicyKind, OUT_DIM};
 
 const NONE: u32 = u32::MAX;
+
+mod both;
+mod dgn;
+mod monolithic;
+mod nomsg;
+mod topdown;
+
+/// One network kind of the fast path, in one file of this folder: its layer widths, its
+/// forward pass and its backward pass. [`unit`] gives each [`PolicyKind`] its own; a new
+/// kind is a file here, a [`PolicyKind`] variant and its arm in [`unit`] (and, for the
+/// tests' reference, its module in `limbs-reference`).
+pub(crate) trait NetworkKind: Sync {
+    /// The layer widths, input first, of the action network and of the message network
+    /// (the one of `dgn-both`), for a network of size `cfg` on `obs_dim` observations
+    /// (`num_limbs`: the limb count of a monolithic policy).
+    fn widths(
+        &self,
+        cfg: &PolicyConfig,
+        obs_dim: usize,
+        num_limbs: usize,
+    ) -> (Vec<usize>, Option<Vec<usize>>);
+
+    /// Whether rows are evaluated along the assembly graph, in level order (every DGN
+    /// kind); `false`: in contiguous groups of `num_limbs`, one group per env step.
+    fn follows_graph(&self) -> bool {
+        true
+    }
+
+    /// The forward pass over `ws.obs` (gathered: in level order when the kind follows the
+    /// graph, the action network's tape prepared; else in row order), leaving every
+    /// activation in `ws`; a kind that does not follow the graph writes `ws.out` too.
+    fn forward(&self, net: &FlatPolicy, ws: &mut Workspace);
+
+    /// The backward pass of the last forward in `ws`, the output gradient already in the
+    /// action network's last layer: adds every weight gradient into `grads`.
+    fn backward(&self, net: &FlatPolicy, ws: &mut Workspace, grads: &mut [f32]);
+}
+
+/// The network kind of `kind`.
+pub(crate) fn unit(kind: PolicyKind) -> &'static dyn NetworkKind {
+    match kind {
+        PolicyKind::Dgn => &dgn::BottomUp,
+        PolicyKind::DgnNoMsg => &nomsg::NoMessages,
+        PolicyKind::DgnTopDown => &topdown::TopDown,
+        PolicyKind::DgnBoth => &both::BothWays,
+        PolicyKind::Monolithic => &monolithic::Monolithic,
+    }
+}
+
+/// The layer widths of an MLP of size `cfg` from `input` to `output` columns.
+fn mlp_widths(cfg: &PolicyConfig, input: usize, output: usize) -> Vec<usize> {
+    let mut w = vec![input];
+    w.extend(std::iter::repeat_n(cfg.hidden, cfg.layers - 1));
+    w.push(output);
+    w
+}
 
 /// Activations of one MLP over the rows of a batch, kept for the backward pass.
 #[derive(Debug, Default, Clone)]
@@ -635,98 +692,28 @@ impl FlatPolicy {
         ws: &'w mut Workspace,
     ) -> &'w [f32] {
         let l = &self.layout;
-        let p = &self.values;
-        let (d, m) = (l.obs_dim, l.message_dim);
+        let d = l.obs_dim;
         let rows = parents.len();
         ws.rows = rows;
         ws.out.resize(rows * OUT_DIM, 0.0);
-        let out_w = l.main.output();
-        match l.kind {
-            PolicyKind::Monolithic => {
-                let n = l.num_limbs;
-                assert_eq!(rows % n, 0, "monolithic rows come in groups of num_limbs");
-                let steps = rows / n;
-                ws.obs.clear();
-                for r in 0..rows {
-                    ws.obs.extend_from_slice(obs_row(r));
-                }
-                assert_eq!(ws.obs.len(), rows * d, "observations: rows × obs_dim");
-                ws.main.prepare(&l.main, steps);
-                let all = 0..steps;
-                forward_obs(p, &l.main, &mut ws.main, &ws.obs, n * d, &all);
-                forward_level(
-                    p,
-                    &l.main,
-                    &mut ws.main,
-                    n * d,
-                    &Blocks::none(m),
-                    &all,
-                    out_w,
-                );
-                let last = ws.main.z.last().expect("layers");
-                ws.out.copy_from_slice(&last[..rows * OUT_DIM]);
-                return &ws.out;
+        let kind = unit(l.kind);
+        if !kind.follows_graph() {
+            ws.obs.clear();
+            for r in 0..rows {
+                ws.obs.extend_from_slice(obs_row(r));
             }
-            _ => ws.plan(parents),
+            assert_eq!(ws.obs.len(), rows * d, "observations: rows × obs_dim");
+            kind.forward(self, ws);
+            return &ws.out;
         }
+        ws.plan(parents);
         ws.obs.resize(rows * d, 0.0);
         for (k, &r) in ws.perm.iter().enumerate() {
             ws.obs[k * d..(k + 1) * d].copy_from_slice(obs_row(r as usize));
         }
         ws.main.prepare(&l.main, rows);
-        let all = 0..rows;
-        let levels = ws.levels();
-        match l.kind {
-            PolicyKind::DgnNoMsg => {
-                forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
-                // Nothing reads the output message columns.
-                forward_level(p, &l.main, &mut ws.main, d, &Blocks::none(m), &all, OUT_DIM);
-            }
-            PolicyKind::Dgn => {
-                forward_obs(p, &l.main, &mut ws.main, &ws.obs, d, &all);
-                ws.msg_a.clear();
-                ws.msg_a.resize(rows * m, 0.0);
-                for lev in (0..levels).rev() {
-                    let range = ws.level(lev);
-                    // A leaf's input message is zero; a root's output message goes nowhere.
-                    let blocks = Blocks {
-                        inputs: vec![&ws.msg_a],
-                        m,
-                        rows: Some(&ws.inner),
-                    };
-                    let cols = if lev == 0 { OUT_DIM } else { out_w };
-                    forward_level(p, &l.main, &mut ws.main, d, &blocks, &range, cols);
-                    if lev > 0 {
-                        let z = ws.main.z.last().expect("layers");
-                        sum_into_parents(&mut ws.msg_a, z, out_w, OUT_DIM, m, &ws.parent, range);
-                    }
-                }
-            }
-            PolicyKind::DgnTopDown => ws.top_down_forward(p, &l.main, d, m, false),
-            PolicyKind::DgnBoth => {
-                let up = l.up.as_ref().expect("dgn-both has an up network");
-                ws.up.prepare(up, rows);
-                // Bottom-up: msg_a[p] is the sum of p's children's up messages.
-                ws.msg_a.clear();
-                ws.msg_a.resize(rows * m, 0.0);
-                let below_roots = ws.roots()..rows;
-                forward_obs(p, up, &mut ws.up, &ws.obs, d, &below_roots);
-                for lev in (1..levels).rev() {
-                    let range = ws.level(lev);
-                    let blocks = Blocks {
-                        inputs: vec![&ws.msg_a],
-                        m,
-                        rows: Some(&ws.inner),
-                    };
-                    forward_level(p, up, &mut ws.up, d, &blocks, &range, m);
-                    let z = ws.up.z.last().expect("layers");
-                    sum_into_parents(&mut ws.msg_a, z, m, 0, m, &ws.parent, range);
-                }
-                // Top-down: msg_b[p] is p's parent's message.
-                ws.top_down_forward(p, &l.main, d, m, true);
-            }
-            PolicyKind::Monolithic => unreachable!("handled above"),
-        }
+        kind.forward(self, ws);
+        let out_w = l.main.output();
         let z = ws.main.z.last().expect("layers");
         for (r, &k) in ws.pos.iter().enumerate() {
             let k = k as usize;
@@ -743,7 +730,6 @@ impl FlatPolicy {
     pub fn backward(&self, ws: &mut Workspace, d_out: &[f32], grads: &mut [f32]) {
         let l = &self.layout;
         let p = &self.values;
-        let (d, m) = (l.obs_dim, l.message_dim);
         let rows = ws.rows;
         assert_eq!(
             d_out.len(),
@@ -751,33 +737,13 @@ impl FlatPolicy {
             "output gradient: rows × OUT_DIM"
         );
         assert_eq!(grads.len(), l.len, "gradient buffer: the layout's length");
-        let out_w = l.main.output();
-        let none = Blocks::none(m);
         ws.main.transpose_weights(p, &l.main);
         if let Some(up) = &l.up {
             ws.up.transpose_weights(p, up);
         }
-        if l.kind == PolicyKind::Monolithic {
-            let n = l.num_limbs;
-            let all = 0..rows / n;
-            ws.main.dz.last_mut().expect("layers")[..rows * OUT_DIM].copy_from_slice(d_out);
-            backward_level(
-                &l.main,
-                &mut ws.main,
-                n * d,
-                MessageGrads {
-                    out: &mut [],
-                    m,
-                    acc: Accumulate::Add,
-                    rows: None,
-                },
-                &all,
-                out_w,
-            );
-            weight_grads(&l.main, &ws.main, &ws.obs, n * d, &none, &all, 0, grads);
-            return;
-        }
-        {
+        let kind = unit(l.kind);
+        if kind.follows_graph() {
+            let out_w = l.main.output();
             let dz = ws.main.dz.last_mut().expect("layers");
             dz.fill(0.0);
             for (r, &k) in ws.pos.iter().enumerate() {
@@ -785,141 +751,10 @@ impl FlatPolicy {
                 dz[k * out_w..k * out_w + OUT_DIM]
                     .copy_from_slice(&d_out[r * OUT_DIM..(r + 1) * OUT_DIM]);
             }
+        } else {
+            ws.main.dz.last_mut().expect("layers")[..rows * OUT_DIM].copy_from_slice(d_out);
         }
-        let all = 0..rows;
-        let levels = ws.levels();
-        let last = l.main.layers.len() - 1;
-        match l.kind {
-            PolicyKind::DgnNoMsg => {
-                backward_level(
-                    &l.main,
-                    &mut ws.main,
-                    d,
-                    MessageGrads {
-                        out: &mut [],
-                        m,
-                        acc: Accumulate::Add,
-                        rows: None,
-                    },
-                    &all,
-                    OUT_DIM,
-                );
-                // The output message columns are unread: zero gradient on every row.
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &none, &all, rows, grads);
-            }
-            PolicyKind::Dgn => {
-                // Root first: a row's message gradient is its parent's input-message gradient.
-                ws.dmsg_a.resize(rows * m, 0.0);
-                for lev in 0..levels {
-                    let range = ws.level(lev);
-                    if lev > 0 {
-                        copy_from_parents(
-                            ColsMut {
-                                buf: &mut ws.main.dz[last],
-                                width: out_w,
-                                col: OUT_DIM,
-                            },
-                            Cols {
-                                buf: &ws.dmsg_a,
-                                width: m,
-                                col: 0,
-                            },
-                            m,
-                            &ws.parent,
-                            range.clone(),
-                        );
-                    }
-                    backward_level(
-                        &l.main,
-                        &mut ws.main,
-                        d,
-                        // Only rows with children pass a message gradient on; a root's
-                        // message columns have none.
-                        MessageGrads {
-                            out: &mut [&mut ws.dmsg_a],
-                            m,
-                            acc: Accumulate::Overwrite,
-                            rows: Some(&ws.inner),
-                        },
-                        &range,
-                        if lev == 0 { OUT_DIM } else { out_w },
-                    );
-                }
-                let blocks = Blocks {
-                    inputs: vec![&ws.msg_a],
-                    m,
-                    rows: Some(&ws.inner),
-                };
-                weight_grads(
-                    &l.main,
-                    &ws.main,
-                    &ws.obs,
-                    d,
-                    &blocks,
-                    &all,
-                    ws.roots(),
-                    grads,
-                );
-            }
-            PolicyKind::DgnTopDown => {
-                // Leaves first: a row's message gradient is the sum of its children's.
-                ws.top_down_backward(&l.main, d, m, false);
-                let blocks = Blocks::dense(vec![&ws.msg_a], m);
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, 0, grads);
-            }
-            PolicyKind::DgnBoth => {
-                let up = l.up.as_ref().expect("dgn-both has an up network");
-                // The action network, leaves first: dmsg_a gets d(children's sum), dmsg_b
-                // d(parent's message), which goes back to the parent's message columns.
-                ws.top_down_backward(&l.main, d, m, true);
-                let blocks = Blocks::dense(vec![&ws.msg_a, &ws.msg_b], m);
-                weight_grads(&l.main, &ws.main, &ws.obs, d, &blocks, &all, 0, grads);
-                // The message network, roots' children first: a row's up message gets the
-                // gradient of its parent's children's sum (from both networks).
-                let up_last = up.layers.len() - 1;
-                for lev in 1..levels {
-                    let range = ws.level(lev);
-                    copy_from_parents(
-                        ColsMut {
-                            buf: &mut ws.up.dz[up_last],
-                            width: m,
-                            col: 0,
-                        },
-                        Cols {
-                            buf: &ws.dmsg_a,
-                            width: m,
-                            col: 0,
-                        },
-                        m,
-                        &ws.parent,
-                        range.clone(),
-                    );
-                    backward_level(
-                        up,
-                        &mut ws.up,
-                        d,
-                        MessageGrads {
-                            out: &mut [&mut ws.dmsg_a],
-                            m,
-                            acc: Accumulate::Add,
-                            rows: Some(&ws.inner),
-                        },
-                        &range,
-                        m,
-                    );
-                }
-                if levels > 1 {
-                    let below_roots = ws.roots()..rows;
-                    let blocks = Blocks {
-                        inputs: vec![&ws.msg_a],
-                        m,
-                        rows: Some(&ws.inner),
-                    };
-                    weight_grads(up, &ws.up, &ws.obs, d, &blocks, &below_roots, 0, grads);
-                }
-            }
-            PolicyKind::Monolithic => unreachable!("handled above"),
-        }
+        kind.backward(self, ws, grads);
     }
 }
 
