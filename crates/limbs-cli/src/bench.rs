@@ -253,7 +253,12 @@ fn dump_rollout(
     f32s("value.f32", &ro.value)?;
     f32s("advantages.f32", &adv.advantages)?;
     f32s("returns.f32", &adv.returns)?;
-    let parents: Vec<u8> = ro.parents.iter().flat_map(|x| x.to_le_bytes()).collect();
+    // Each row's parent within its arena's block of `limbs` rows (−1: a root).
+    let n = ro.limbs;
+    let parents: Vec<u8> = (0..ro.graph.len() / n)
+        .flat_map(|b| ro.graph.local_parents(b * n..(b + 1) * n))
+        .flat_map(|x| x.to_le_bytes())
+        .collect();
     std::fs::write(dir.join("parents.i32"), parents)?;
     let p = limbs_policy::PolicyConfig::default();
     let meta = serde_json::json!({

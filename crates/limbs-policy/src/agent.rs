@@ -6,10 +6,10 @@
 //! controller runs a trained one the same way.
 //!
 //! Rows are limbs: row `e·N + i` is limb i of environment e, observations are raw (the
-//! arena's units, [`OBS_DIM`] per row) and parent arrays are environment-local (−1: root).
+//! arena's units, [`OBS_DIM`] per row) and the assembly graph is a [`Forest`] of the batch.
 
 use limbs_sim::controllers::Controller;
-use limbs_sim::{Env, LimbAction};
+use limbs_sim::{Env, Forest, LimbAction};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -40,10 +40,9 @@ pub struct Agent {
     mode: ActionMode,
     rng: ChaCha8Rng,
     ws: Workspace,
-    global_parents: Vec<i32>,
     normed: Vec<f32>,
     samples: Vec<Sample>,
-    parents: Vec<i32>,
+    forest: Forest,
     obs: Vec<f32>,
 }
 
@@ -58,10 +57,9 @@ impl Agent {
             mode,
             rng: ChaCha8Rng::seed_from_u64(0),
             ws: Workspace::new(),
-            global_parents: Vec::new(),
             normed: Vec::new(),
             samples: Vec::new(),
-            parents: Vec::new(),
+            forest: Forest::new(),
             obs: Vec::new(),
         }
     }
@@ -103,22 +101,19 @@ impl Agent {
         self.rng = rng;
     }
 
-    /// Acts on a batch: `raw_obs` is `rows × OBS_DIM`, `parents` env-local per row, `limbs`
-    /// per environment; fills `actions` (one per row) and returns the samples (actions with
-    /// their log-probabilities and values). The normalised observations stay readable in
-    /// [`Agent::normalized`] until the next call.
+    /// Acts on a batch: `raw_obs` is `rows × OBS_DIM`, `forest` the batch's assembly graph
+    /// (one row per row of `raw_obs`, arenas in blocks of their limbs); fills `actions` (one
+    /// per row) and returns the samples (actions with their log-probabilities and values).
+    /// The normalised observations stay readable in [`Agent::normalized`] until the next
+    /// call.
     pub fn act_rows(
         &mut self,
         raw_obs: &[f32],
-        parents: &[i32],
-        limbs: usize,
+        forest: &Forest,
         actions: &mut [LimbAction],
     ) -> &[Sample] {
         self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut self.normed);
-        global_parents(parents, limbs, &mut self.global_parents);
-        let out = self
-            .policy
-            .forward(&self.normed, &self.global_parents, &mut self.ws);
+        let out = self.policy.forward(&self.normed, forest, &mut self.ws);
         let deterministic = self.mode == ActionMode::Deterministic;
         sample(
             out,
@@ -144,12 +139,11 @@ impl Agent {
 
     /// Value estimates (one per row) of raw observations, without acting or updating the
     /// statistics.
-    pub fn values(&mut self, raw_obs: &[f32], parents: &[i32], limbs: usize) -> Vec<f32> {
+    pub fn values(&mut self, raw_obs: &[f32], forest: &Forest) -> Vec<f32> {
         let mut normed = Vec::new();
         self.obs_rms.normalize(raw_obs, OBS_CLIP, &mut normed);
-        global_parents(parents, limbs, &mut self.global_parents);
         self.policy
-            .forward(&normed, &self.global_parents, &mut self.ws)
+            .forward(&normed, forest, &mut self.ws)
             .chunks_exact(OUT_DIM)
             .map(|row| row[VALUE])
             .collect()
@@ -167,38 +161,25 @@ impl Controller for Agent {
     }
 
     fn act(&mut self, env: &Env, actions: &mut [LimbAction]) {
-        let (obs, parents) = (env.observations(), env.graph().parents());
-        self.act_rows(obs, parents, env.num_limbs(), actions);
+        let mut forest = std::mem::take(&mut self.forest);
+        forest.clear();
+        forest.push_graph(env.graph());
+        self.act_rows(env.observations(), &forest, actions);
+        self.forest = forest;
     }
 
     fn act_batch(&mut self, envs: &[Env], actions: &mut [LimbAction]) {
-        let Some(first) = envs.first() else {
-            return;
-        };
-        let n = first.num_limbs();
-        let (mut obs, mut parents) = (
+        let (mut obs, mut forest) = (
             std::mem::take(&mut self.obs),
-            std::mem::take(&mut self.parents),
+            std::mem::take(&mut self.forest),
         );
         obs.clear();
-        parents.clear();
+        forest.clear();
         for env in envs {
             obs.extend_from_slice(env.observations());
-            parents.extend_from_slice(env.graph().parents());
+            forest.push_graph(env.graph());
         }
-        self.act_rows(&obs, &parents, n, actions);
-        (self.obs, self.parents) = (obs, parents);
+        self.act_rows(&obs, &forest, actions);
+        (self.obs, self.forest) = (obs, forest);
     }
-}
-
-/// Batch-wide parent rows from environment-local ones (`limbs` rows per environment).
-fn global_parents(parents: &[i32], limbs: usize, out: &mut Vec<i32>) {
-    out.clear();
-    out.extend(parents.iter().enumerate().map(|(r, &p)| {
-        if p < 0 {
-            -1
-        } else {
-            (r / limbs * limbs) as i32 + p
-        }
-    }));
 }

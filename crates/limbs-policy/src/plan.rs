@@ -5,6 +5,8 @@
 //! can be evaluated one level at a time, batched across every tree of the batch: leaves to
 //! root for bottom-up messages, root to leaves for top-down ones.
 
+use limbs_sim::Forest;
+
 /// The level structure of one batch.
 #[derive(Debug, Clone)]
 pub struct LevelPlan {
@@ -20,30 +22,15 @@ impl LevelPlan {
     /// Builds the plan from `parent[r]` = parent row of row r, or −1. The parent pointers
     /// must form a forest (no cycles), which the arena guarantees.
     pub fn from_parents(parent: &[i32]) -> Self {
-        let n = parent.len();
-        let mut depth = vec![u32::MAX; n];
-        let mut max_depth = 0;
-        for r in 0..n {
-            // Walk up until a row of known depth (or a root), then assign on the way back.
-            let mut path = Vec::new();
-            let mut k = r;
-            while depth[k] == u32::MAX && parent[k] >= 0 {
-                path.push(k);
-                k = parent[k] as usize;
-                assert!(path.len() <= n, "cycle in parent pointers at row {r}");
-            }
-            let mut d = if depth[k] == u32::MAX {
-                depth[k] = 0;
-                0
-            } else {
-                depth[k]
-            };
-            for &p in path.iter().rev() {
-                d += 1;
-                depth[p] = d;
-            }
-            max_depth = max_depth.max(depth[r]);
-        }
+        Self::of(&Forest::from_parents(parent).expect("parent pointers that form a forest"))
+    }
+
+    /// The plan of a batch's assembly graph.
+    pub fn of(forest: &Forest) -> Self {
+        let n = forest.len();
+        let parent = forest.parents();
+        let depth = forest.depth();
+        let max_depth = forest.levels().saturating_sub(1) as u32;
         let mut levels = vec![Vec::new(); if n == 0 { 0 } else { max_depth as usize + 1 }];
         let mut pos_in_level = vec![0u32; n];
         for r in 0..n {

@@ -3,6 +3,7 @@
 
 use limbs_policy::checkpoint::NamedTensor;
 use limbs_policy::{FlatPolicy, PolicyConfig, PolicyKind, Workspace};
+use limbs_sim::Forest;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -141,9 +142,11 @@ fn a_workspace_is_reused_across_batches_of_different_shapes() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let big = forests(&mut rng);
     let obs: Vec<f32> = (0..big.len() * OBS).map(|_| rng.random()).collect();
+    let big = Forest::from_parents(&big).unwrap();
     let first = flat.forward(&obs, &big, &mut ws).to_vec();
     // A smaller batch in between, then the first again: the same outputs bit for bit.
-    flat.forward(&obs[..3 * OBS], &[-1, 0, 1], &mut ws);
+    let chain = Forest::from_parents(&[-1, 0, 1]).unwrap();
+    flat.forward(&obs[..3 * OBS], &chain, &mut ws);
     assert_eq!(flat.forward(&obs, &big, &mut ws), &first[..]);
-    assert_eq!(flat.forward(&[], &[], &mut ws), &[] as &[f32]);
+    assert_eq!(flat.forward(&[], &Forest::new(), &mut ws), &[] as &[f32]);
 }

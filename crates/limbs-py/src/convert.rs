@@ -74,23 +74,17 @@ pub fn autoreset(name: &str) -> PyResult<limbs_sim::Autoreset> {
     }
 }
 
-/// Checks that per-arena parent arrays (`parents`, arena-major, `limbs` per arena, values
-/// -1 or `0..limbs`) form forests: following parents from any limb reaches a root.
-pub fn check_forest(parents: &[i32], limbs: usize) -> PyResult<()> {
+/// The assembly graph of per-arena parent arrays (`parents`, arena-major, `limbs` per
+/// arena, values -1 or `0..limbs`), checked to form forests: following parents from any limb
+/// reaches a root.
+pub fn forest(parents: &[i32], limbs: usize) -> PyResult<limbs_sim::Forest> {
+    let mut forest = limbs_sim::Forest::new();
     for (e, arena) in parents.chunks_exact(limbs).enumerate() {
-        for start in 0..limbs {
-            let mut k = start;
-            let mut hops = 0;
-            while arena[k] >= 0 {
-                k = arena[k] as usize;
-                hops += 1;
-                if hops > limbs {
-                    return Err(PyValueError::new_err(format!(
-                        "parents of arena {e} hold a cycle through limb {start}: an assembly is a tree"
-                    )));
-                }
-            }
-        }
+        forest.push_block(arena).map_err(|err| {
+            PyValueError::new_err(format!(
+                "parents of arena {e}: {err} (an assembly is a tree: no cycle)"
+            ))
+        })?;
     }
-    Ok(())
+    Ok(forest)
 }

@@ -114,9 +114,9 @@ impl Model {
             }
             par.push(p as i32);
         }
-        convert::check_forest(&par, n)?;
+        let forest = convert::forest(&par, n)?;
         let mut actions = vec![LimbAction::default(); envs * n];
-        self.agent.act_rows(&raw, &par, n, &mut actions);
+        self.agent.act_rows(&raw, &forest, &mut actions);
         let mut out = Vec::with_capacity(envs * n * convert::ACTION_DIM);
         let switch = |on: bool| if on { 1.0 } else { -1.0 };
         for a in &actions {

@@ -10,7 +10,7 @@ use burn::prelude::*;
 use limbs_policy::{FlatPolicy, LevelPlan, PolicyConfig, PolicyKind, Workspace};
 use limbs_reference::{cpu, Policy, ToDevice};
 use limbs_sim::controllers::{Controller, RandomController};
-use limbs_sim::{scenario, LimbAction, VecEnv};
+use limbs_sim::{scenario, Forest, LimbAction, VecEnv};
 use limbs_train::optim::RmsProp;
 
 /// Best and median of a list of times.
@@ -60,6 +60,7 @@ fn main() {
         let flat = FlatPolicy::new(kind, &PolicyConfig::default(), obs_dim, 6, 0).unwrap();
         // Inference: 16 arenas x 6 limbs with message passing.
         let (obs, parents) = sample_graphs(16, 1);
+        let forest = Forest::from_parents(&parents).unwrap();
         let device = cpu();
         let policy = Policy::from_flat(&flat, &device);
         let (mut burn_times, mut fused_times) = (Vec::new(), Vec::new());
@@ -71,7 +72,7 @@ fn main() {
             std::hint::black_box(policy.forward(x, &plan).into_data());
             burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
             let t0 = Instant::now();
-            std::hint::black_box(flat.forward(&obs, &parents, &mut ws));
+            std::hint::black_box(flat.forward(&obs, &forest, &mut ws));
             fused_times.push(t0.elapsed().as_secs_f64() * 1e3);
         }
         let (b, _) = fastest(burn_times);
@@ -82,6 +83,7 @@ fn main() {
         );
         // One forward + backward + RMSProp step over a whole 2048-step rollout as one batch.
         let (obs, parents) = sample_graphs(2048, 2);
+        let forest = Forest::from_parents(&parents).unwrap();
         let rows = parents.len();
         let ad = cpu().autodiff();
         let mut policy = Policy::from_flat(&flat, &ad);
@@ -106,7 +108,7 @@ fn main() {
         let mut fused_times = Vec::new();
         for _ in 0..repeats.max(3) {
             let t0 = Instant::now();
-            let out = flat.forward(&obs, &parents, &mut ws);
+            let out = flat.forward(&obs, &forest, &mut ws);
             let d_out: Vec<f32> = out.iter().map(|&o| 2.0 * o / out.len() as f32).collect();
             grads.fill(0.0);
             flat.backward(&mut ws, &d_out, &mut grads);

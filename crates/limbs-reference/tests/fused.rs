@@ -6,6 +6,7 @@ use burn::prelude::*;
 use burn::tensor::Gradients;
 use limbs_policy::{LevelPlan, PolicyConfig, PolicyKind, Workspace};
 use limbs_reference::{cpu, Mlp, Policy, ToDevice};
+use limbs_sim::Forest;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -94,7 +95,8 @@ fn check(kind: PolicyKind, seed: u64) {
 
     let flat = policy.valid().to_flat();
     let mut ws = Workspace::new();
-    let got_out = flat.forward(&obs, &parents, &mut ws).to_vec();
+    let forest = Forest::from_parents(&parents).unwrap();
+    let got_out = flat.forward(&obs, &forest, &mut ws).to_vec();
     assert_close(&format!("{kind:?} outputs"), &got_out, &want_out);
     let mut grads = vec![0.0; flat.layout.len];
     flat.backward(&mut ws, &cot, &mut grads);

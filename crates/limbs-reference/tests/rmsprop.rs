@@ -7,6 +7,7 @@ use burn::optim::{GradientsParams, RmsPropConfig};
 use burn::prelude::*;
 use limbs_policy::{LevelPlan, PolicyConfig, PolicyKind, Workspace};
 use limbs_reference::{cpu, Policy, ToDevice};
+use limbs_sim::Forest;
 use limbs_train::checkpoint::{restore_optimizer, SavedOptimizer};
 use limbs_train::optim::RmsProp;
 use limbs_train::PpoConfig;
@@ -53,7 +54,7 @@ fn rmsprop_is_burns() {
         policy = burn_optim.step(1e-2, policy, grads);
         // ours
         let mut g = vec![0.0; flat.layout.len];
-        flat.forward(&obs, &parents, &mut ws);
+        flat.forward(&obs, &Forest::from_parents(&parents).unwrap(), &mut ws);
         flat.backward(&mut ws, &cot, &mut g);
         ours.step(1e-2, &mut flat.values, &mut g);
         let want = policy.valid().to_flat().values;

@@ -8,7 +8,10 @@
 //!   [`VecEnv`] — a batch of arenas stepped together (same-step auto-reset, optional threads).
 //! * [`EnvConfig`] — every parameter, in SI units, Z up, +X forward; [`scenario`] — the
 //!   named, data-driven scenarios of the paper's tables.
-//! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom.
+//! * [`obs`] — the per-limb observation layout; [`AssemblyGraph`] — who is linked to whom
+//!   in an arena; [`Forest`] — the assembly graph of a batch of rows (parent, depth and
+//!   assembly of every limb row), the one graph type the agent, the rollout, the update and
+//!   the networks take ([`VecEnv::forest`] builds it once per step).
 //! * [`record`] — the JSON episode format read by the viewers and by analysis.
 //! * [`files`] — reading users' files within a size limit, writing outputs atomically.
 //! * [`controllers`] — the [`Controller`] trait, a random policy and a scripted PD
@@ -33,6 +36,7 @@ pub mod env;
 pub mod error;
 pub mod evaluation;
 pub mod files;
+pub mod forest;
 pub mod graph;
 pub mod limb;
 pub mod obs;
@@ -52,6 +56,7 @@ pub use controllers::Controller;
 pub use env::{Env, EpisodeStats, LimbAction, RngState, StepOutcome};
 pub use error::{SimError, SimResult};
 pub use evaluation::{evaluate, EvalResult, EvalSpec, EvalSummary};
+pub use forest::Forest;
 pub use graph::AssemblyGraph;
 pub use limb::LimbState;
 pub use obs::{Touch, OBS_DIM};

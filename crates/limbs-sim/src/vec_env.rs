@@ -20,6 +20,8 @@ use std::time::{Duration, Instant};
 use crate::config::EnvConfig;
 use crate::env::{Env, EpisodeStats, LimbAction, StepOutcome};
 use crate::error::{SimError, SimResult};
+use crate::forest::Forest;
+use crate::graph::AssemblyGraph;
 use crate::obs::OBS_DIM;
 
 /// Seed of environment `k` of a batch seeded with `seed`: independent streams, reproducible.
@@ -105,6 +107,8 @@ pub struct VecEnv {
     obs: Vec<f32>,
     final_obs: Vec<f32>,
     final_parents: Vec<i32>,
+    final_graphs: Vec<AssemblyGraph>,
+    forest: Forest,
     rewards: Vec<f32>,
     finished: Vec<FinishedEpisode>,
     num_limbs: usize,
@@ -222,6 +226,8 @@ impl VecEnv {
             obs: vec![0.0; num_envs * n * OBS_DIM],
             final_obs: vec![0.0; num_envs * n * OBS_DIM],
             final_parents: vec![-1; num_envs * n],
+            final_graphs: vec![AssemblyGraph::new(n); num_envs],
+            forest: Forest::new(),
             rewards: vec![0.0; num_envs * n],
             finished: Vec::new(),
             num_limbs: n,
@@ -346,6 +352,7 @@ impl VecEnv {
             if o.terminated || o.truncated {
                 self.final_obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
                 self.final_parents[k * n..(k + 1) * n].copy_from_slice(env.graph().parents());
+                self.final_graphs[k].clone_from(env.graph());
                 self.finished.push(FinishedEpisode {
                     env: k,
                     stats: *env.episode_stats(),
@@ -357,6 +364,7 @@ impl VecEnv {
             }
             self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
         }
+        self.gather_forest();
         self.linger_after(begun);
         Ok(())
     }
@@ -427,6 +435,15 @@ impl VecEnv {
         let stride = self.num_limbs * OBS_DIM;
         for (k, env) in self.envs.iter().enumerate() {
             self.obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
+        }
+        self.gather_forest();
+    }
+
+    /// Rebuilds [`Self::forest`] from the arenas' graphs.
+    fn gather_forest(&mut self) {
+        self.forest.clear();
+        for env in &self.envs {
+            self.forest.push_graph(env.graph());
         }
     }
 
@@ -501,6 +518,18 @@ impl VecEnv {
     /// the last step, `num_envs × num_limbs` (stale elsewhere).
     pub fn final_parents(&self) -> &[i32] {
         &self.final_parents
+    }
+
+    /// The assembly graphs of the episodes that ended in the last step, one per arena
+    /// (stale elsewhere).
+    pub fn final_graphs(&self) -> &[AssemblyGraph] {
+        &self.final_graphs
+    }
+
+    /// The batch's assembly graph now: one block of `num_limbs` rows per arena, in order (the
+    /// rows of [`Self::observations`]).
+    pub fn forest(&self) -> &Forest {
+        &self.forest
     }
 
     /// Per-limb rewards of the last step.

@@ -9,7 +9,7 @@
 //! has threads, whose gradients are summed in a fixed order.
 
 use limbs_policy::{FlatPolicy, Workspace};
-use limbs_sim::OBS_DIM;
+use limbs_sim::{Forest, OBS_DIM};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -50,7 +50,7 @@ struct Shard {
     steps: usize,
     /// The rollout row of each of the shard's rows (their observations are read in place).
     source: Vec<usize>,
-    parents: Vec<i32>,
+    graph: Forest,
     torque: Vec<f32>,
     link: Vec<f32>,
     unlink: Vec<f32>,
@@ -82,16 +82,12 @@ impl Shard {
         ] {
             v.clear();
         }
-        self.parents.clear();
-        for (j, &s) in steps.iter().enumerate() {
-            // Its rows are contiguous in the rollout.
+        self.graph.clear();
+        for &s in steps {
+            // Its rows are contiguous in the rollout, one block of the rollout's graph.
             let r0 = s * n;
             self.source.extend(r0..r0 + n);
-            for i in 0..n {
-                let p = ro.parents[r0 + i];
-                self.parents
-                    .push(if p < 0 { -1 } else { (j * n) as i32 + p });
-            }
+            self.graph.extend_from(&ro.graph, r0..r0 + n);
             self.torque
                 .extend_from_slice(&ro.torque[r0 * 3..(r0 + n) * 3]);
             self.link.extend_from_slice(&ro.link[r0..r0 + n]);
@@ -118,7 +114,7 @@ impl Shard {
         self.grads.resize(policy.layout.len, 0.0);
         let source = &self.source;
         let obs_row = |r: usize| &ro.obs[source[r] * OBS_DIM..(source[r] + 1) * OBS_DIM];
-        let out = policy.forward_rows(obs_row, &self.parents, &mut self.ws);
+        let out = policy.forward_rows(obs_row, &self.graph, &mut self.ws);
         let batch = RowBatch {
             steps: self.steps,
             limbs,

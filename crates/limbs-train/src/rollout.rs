@@ -6,7 +6,7 @@
 //! rewards, with `γ·V(final observation)` folded into the reward of a time-limit truncation.
 
 use limbs_policy::Agent;
-use limbs_sim::{EpisodeStats, LimbAction, VecEnv, OBS_DIM};
+use limbs_sim::{EpisodeStats, Forest, LimbAction, VecEnv, OBS_DIM};
 
 use crate::reward_scale::RewardScaler;
 
@@ -21,8 +21,9 @@ pub struct Rollout {
     pub limbs: usize,
     /// Normalised observations, `[t][row][OBS_DIM]`.
     pub obs: Vec<f32>,
-    /// Parent limb within the same environment, −1 for none, `[t][row]`.
-    pub parents: Vec<i32>,
+    /// The assembly graph of every step's rows, `[t][row]`: one block of `limbs` rows per
+    /// environment and step, as the arenas gave it ([`limbs_sim::VecEnv::forest`]).
+    pub graph: Forest,
     /// Sampled (unclamped) torques, `[t][row][3]`.
     pub torque: Vec<f32>,
     /// Link decisions (0/1), `[t][row]`.
@@ -56,7 +57,7 @@ impl Rollout {
             v.reserve_exact(len);
         }
         fresh(&mut self.obs, rows * OBS_DIM);
-        fresh(&mut self.parents, rows);
+        self.graph.clear();
         fresh(&mut self.torque, rows * 3);
         for v in [
             &mut self.link,
@@ -142,13 +143,6 @@ impl Collector {
         Ok(())
     }
 
-    fn current_parents(&self, out: &mut Vec<i32>) {
-        out.clear();
-        for env in self.envs.envs() {
-            out.extend_from_slice(env.graph().parents());
-        }
-    }
-
     /// Hands a used rollout back, so that the next [`Collector::collect`] reuses its memory
     /// (its contents are discarded).
     pub fn recycle(&mut self, ro: Rollout) {
@@ -163,13 +157,13 @@ impl Collector {
         let rows = e * n;
         let mut ro = std::mem::take(&mut self.spare);
         ro.reset_for(steps, e, n);
-        let mut parents = Vec::with_capacity(rows);
         let mut reset = vec![false; rows];
+        let mut fin_graph = Forest::new();
         for _ in 0..steps {
             let raw = self.envs.observations();
             self.agent.observe(raw);
-            self.current_parents(&mut parents);
-            let samples = self.agent.act_rows(raw, &parents, n, &mut self.actions);
+            let forest = self.envs.forest();
+            let samples = self.agent.act_rows(raw, forest, &mut self.actions);
             for s in samples {
                 ro.torque.extend_from_slice(&s.torque);
                 ro.link.push(s.link as u8 as f32);
@@ -178,7 +172,7 @@ impl Collector {
                 ro.value.push(s.value);
             }
             ro.obs.extend_from_slice(self.agent.normalized());
-            ro.parents.extend_from_slice(&parents);
+            ro.graph.extend_from(forest, 0..rows);
             self.envs.step(&self.actions)?;
             let mut r = self.envs.rewards().to_vec();
             for (k, o) in self.envs.outcomes().iter().enumerate() {
@@ -201,14 +195,14 @@ impl Collector {
                 .collect();
             if !truncated.is_empty() {
                 let mut fin_obs = Vec::with_capacity(truncated.len() * n * OBS_DIM);
-                let mut fin_par = Vec::with_capacity(truncated.len() * n);
+                fin_graph.clear();
                 for &k in &truncated {
                     fin_obs.extend_from_slice(
                         &self.envs.final_observations()[k * n * OBS_DIM..(k + 1) * n * OBS_DIM],
                     );
-                    fin_par.extend_from_slice(&self.envs.final_parents()[k * n..(k + 1) * n]);
+                    fin_graph.push_graph(&self.envs.final_graphs()[k]);
                 }
-                let values = self.agent.values(&fin_obs, &fin_par, n);
+                let values = self.agent.values(&fin_obs, &fin_graph);
                 for (j, &k) in truncated.iter().enumerate() {
                     for i in 0..n {
                         r[k * n + i] += self.gamma * values[j * n + i];
@@ -222,8 +216,9 @@ impl Collector {
         }
         // No step follows until the update is done: free the lingering threads for it.
         self.envs.stop_lingering();
-        self.current_parents(&mut parents);
-        ro.last_value = self.agent.values(self.envs.observations(), &parents, n);
+        ro.last_value = self
+            .agent
+            .values(self.envs.observations(), self.envs.forest());
         Ok(ro)
     }
 }

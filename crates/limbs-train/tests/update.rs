@@ -90,7 +90,7 @@ fn a_recycled_rollout_is_refilled_exactly_as_a_fresh_one() {
         "no rows left over from the first"
     );
     assert_eq!(ra.obs, rb.obs);
-    assert_eq!(ra.parents, rb.parents);
+    assert_eq!(ra.graph, rb.graph);
     assert_eq!(ra.torque, rb.torque);
     assert_eq!((&ra.link, &ra.unlink), (&rb.link, &rb.unlink));
     assert_eq!((&ra.log_prob, &ra.value), (&rb.log_prob, &rb.value));

@@ -21,6 +21,7 @@ use super::linalg::{
 };
 use super::params::{FlatPolicy, NetLayout};
 use crate::{PolicyConfig, PolicyKind, OUT_DIM};
+use limbs_sim::Forest;
 
 const NONE: u32 = u32::MAX;
 
@@ -431,8 +432,6 @@ pub struct Workspace {
     parent: Vec<u32>,
     /// Start of each level in level order, plus the end.
     level_start: Vec<usize>,
-    /// Depth of each row (roots 0).
-    depth: Vec<u32>,
     /// Level-order positions of the rows with at least one child, ascending: the only rows
     /// whose bottom-up message input can be non-zero.
     inner: Vec<u32>,
@@ -548,41 +547,17 @@ impl Workspace {
         }
     }
 
-    /// Puts the rows in level order (roots first; ascending row order within a level, as
-    /// [`crate::LevelPlan`] does) without allocating once the buffers have grown.
-    fn plan(&mut self, parents: &[i32]) {
-        let rows = parents.len();
-        // Depth of every row: walk up to a row of known depth, then down again assigning.
-        self.depth.clear();
-        self.depth.resize(rows, u32::MAX);
-        let mut levels = 0usize;
-        for r in 0..rows {
-            let mut k = r;
-            let mut up = 0u32;
-            while self.depth[k] == u32::MAX && parents[k] >= 0 {
-                k = parents[k] as usize;
-                up += 1;
-                assert!(up as usize <= rows, "cycle in parent pointers at row {r}");
-            }
-            let top = if self.depth[k] == u32::MAX {
-                0
-            } else {
-                self.depth[k]
-            };
-            self.depth[k] = top;
-            let mut k = r;
-            let mut d = top + up;
-            while self.depth[k] == u32::MAX {
-                self.depth[k] = d;
-                k = parents[k] as usize;
-                d -= 1;
-            }
-            levels = levels.max(self.depth[r] as usize + 1);
-        }
+    /// Puts the rows of `forest` in level order (roots first; ascending row order within a
+    /// level, as [`crate::LevelPlan`] does) without allocating once the buffers have grown.
+    fn plan(&mut self, forest: &Forest) {
+        let rows = forest.len();
+        let parents = forest.parents();
+        let depth = forest.depth();
+        let levels = forest.levels();
         // Counting sort by depth.
         self.level_start.clear();
         self.level_start.resize(levels + 1, 0);
-        for &d in &self.depth {
+        for &d in depth {
             self.level_start[d as usize + 1] += 1;
         }
         for d in 0..levels {
@@ -596,8 +571,8 @@ impl Workspace {
         let mut next: Vec<usize> = std::mem::take(&mut self.cursor);
         next.clear();
         next.extend_from_slice(&self.level_start[..levels.max(1)]);
-        for r in 0..rows {
-            let d = self.depth[r] as usize;
+        for (r, &d) in depth.iter().enumerate() {
+            let d = d as usize;
             self.perm[next[d]] = r as u32;
             self.pos[r] = next[d] as u32;
             next[d] += 1;
@@ -671,13 +646,13 @@ fn copy_from_parents(dst: ColsMut, src: Cols, m: usize, parent: &[u32], range: R
 
 impl FlatPolicy {
     /// Evaluates the policy on `obs` (`rows × obs_dim`, normalised) whose rows have the
-    /// batch-wide parent rows `parents` (−1: a root); returns `rows × OUT_DIM` in row order.
-    /// For `monolithic`, rows come in contiguous groups of `num_limbs` and `parents` is not
+    /// assembly graph `forest` (one row per row of `obs`); returns `rows × OUT_DIM` in row
+    /// order. For `monolithic`, rows come in contiguous groups of `num_limbs` and the graph is not
     /// used. The activations stay in `ws` for [`FlatPolicy::backward`].
-    pub fn forward<'w>(&self, obs: &[f32], parents: &[i32], ws: &'w mut Workspace) -> &'w [f32] {
+    pub fn forward<'w>(&self, obs: &[f32], forest: &Forest, ws: &'w mut Workspace) -> &'w [f32] {
         let d = self.layout.obs_dim;
-        assert_eq!(obs.len(), parents.len() * d, "observations: rows × obs_dim");
-        self.forward_rows(|r| &obs[r * d..(r + 1) * d], parents, ws)
+        assert_eq!(obs.len(), forest.len() * d, "observations: rows × obs_dim");
+        self.forward_rows(|r| &obs[r * d..(r + 1) * d], forest, ws)
     }
 
     /// [`FlatPolicy::forward`] with the observations read row by row: `obs_row(r)` is row
@@ -688,12 +663,12 @@ impl FlatPolicy {
     pub fn forward_rows<'w, 'o>(
         &self,
         obs_row: impl Fn(usize) -> &'o [f32],
-        parents: &[i32],
+        forest: &Forest,
         ws: &'w mut Workspace,
     ) -> &'w [f32] {
         let l = &self.layout;
         let d = l.obs_dim;
-        let rows = parents.len();
+        let rows = forest.len();
         ws.rows = rows;
         ws.out.resize(rows * OUT_DIM, 0.0);
         let kind = unit(l.kind);
@@ -706,7 +681,7 @@ impl FlatPolicy {
             kind.forward(self, ws);
             return &ws.out;
         }
-        ws.plan(parents);
+        ws.plan(forest);
         ws.obs.resize(rows * d, 0.0);
         for (k, &r) in ws.perm.iter().enumerate() {
             ws.obs[k * d..(k + 1) * d].copy_from_slice(obs_row(r as usize));
