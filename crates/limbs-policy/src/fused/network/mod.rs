@@ -38,13 +38,17 @@ mod topdown;
 pub(crate) trait NetworkKind: Sync {
     /// The layer widths, input first, of the action network and of the message network
     /// (the one of `dgn-both`), for a network of size `cfg` on `obs_dim` observations
-    /// (`num_limbs`: the limb count of a monolithic policy).
+    /// (`num_limbs`: the limb count of a monolithic policy). Default: the DGN's one shared
+    /// network, from a limb's observation and one message to its output row and one message.
     fn widths(
         &self,
         cfg: &PolicyConfig,
         obs_dim: usize,
-        num_limbs: usize,
-    ) -> (Vec<usize>, Option<Vec<usize>>);
+        _num_limbs: usize,
+    ) -> (Vec<usize>, Option<Vec<usize>>) {
+        let m = cfg.message_dim;
+        (mlp_widths(cfg, obs_dim + m, OUT_DIM + m), None)
+    }
 
     /// Whether rows are evaluated along the assembly graph, in level order (every DGN
     /// kind); `false`: in contiguous groups of `num_limbs`, one group per env step.

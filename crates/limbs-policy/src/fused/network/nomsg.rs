@@ -6,16 +6,6 @@ use super::*;
 pub(crate) struct NoMessages;
 
 impl NetworkKind for NoMessages {
-    fn widths(
-        &self,
-        cfg: &PolicyConfig,
-        obs_dim: usize,
-        _num_limbs: usize,
-    ) -> (Vec<usize>, Option<Vec<usize>>) {
-        let m = cfg.message_dim;
-        (mlp_widths(cfg, obs_dim + m, OUT_DIM + m), None)
-    }
-
     fn forward(&self, net: &FlatPolicy, ws: &mut Workspace) {
         let (p, l) = (&net.values, &net.layout);
         let (d, m) = (l.obs_dim, l.message_dim);
