@@ -44,7 +44,7 @@ type Observation<'py> = (Bound<'py, PyArray2<f32>>, Bound<'py, PyArray1<i64>>);
 fn observation<'py>(py: Python<'py>, env: &Env) -> PyResult<Observation<'py>> {
     let n = env.num_limbs();
     let obs = PyArray1::from_slice(py, env.observations()).reshape([n, OBS_DIM])?;
-    let parents = PyArray1::from_vec(py, convert::parents_i64(env.graph().parents()));
+    let parents = PyArray1::from_vec(py, convert::parents_i64([env.graph()]));
     Ok((obs, parents))
 }
 

@@ -39,10 +39,7 @@ impl Batch {
         let envs = self.envs()?;
         let (e, n) = (self.num_envs, self.num_limbs);
         let obs = PyArray1::from_slice(py, envs.observations()).reshape([e, n, OBS_DIM])?;
-        let mut parents = Vec::with_capacity(e * n);
-        for env in envs.envs() {
-            parents.extend(env.graph().parents().iter().map(|&p| p as i64));
-        }
+        let parents = convert::parents_i64(envs.envs().iter().map(|env| env.graph()));
         let parents = PyArray1::from_vec(py, parents).reshape([e, n])?;
         Ok((obs, parents))
     }
@@ -190,7 +187,7 @@ impl Batch {
         let (e, n) = (self.num_envs, self.num_limbs);
         let obs = PyArray1::from_slice(py, envs.final_observations()).reshape([e, n, OBS_DIM])?;
         let parents =
-            PyArray1::from_vec(py, convert::parents_i64(envs.final_parents())).reshape([e, n])?;
+            PyArray1::from_vec(py, convert::parents_i64(envs.final_graphs())).reshape([e, n])?;
         Ok((obs, parents))
     }
 

@@ -58,9 +58,13 @@ pub fn actions(
     Ok(out)
 }
 
-/// Parent per limb as numpy's default integer (`-1`: none).
-pub fn parents_i64(p: &[i32]) -> Vec<i64> {
-    p.iter().map(|&x| x as i64).collect()
+/// The parent of every limb of `graphs`, arena after arena, as numpy's default integer
+/// (`-1`: none).
+pub fn parents_i64<'a>(graphs: impl IntoIterator<Item = &'a limbs_sim::AssemblyGraph>) -> Vec<i64> {
+    graphs
+        .into_iter()
+        .flat_map(|g| g.parents().iter().map(|&p| p as i64))
+        .collect()
 }
 
 /// A `"same_step"` / `"next_step"` name as the auto-reset mode.

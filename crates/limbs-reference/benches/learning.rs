@@ -19,9 +19,9 @@ fn fastest(mut v: Vec<f64>) -> (f64, f64) {
     (v[0], v[v.len() / 2])
 }
 
-/// Observations and batch-wide parents of `envs` 6-limb `standup` arenas after 60 steps of
+/// Observations and the assembly graph of `envs` 6-limb `standup` arenas after 60 steps of
 /// random actions that link often.
-fn sample_graphs(envs: usize, seed: u64) -> (Vec<f32>, Vec<i32>) {
+fn sample_graphs(envs: usize, seed: u64) -> (Vec<f32>, Forest) {
     let cfg = scenario::load("standup").expect("shipped scenario");
     let mut v = VecEnv::new(cfg, envs, seed, 1).expect("valid arenas");
     let mut ctl = RandomController::new(seed);
@@ -33,17 +33,7 @@ fn sample_graphs(envs: usize, seed: u64) -> (Vec<f32>, Vec<i32>) {
         }
         v.step(&actions).expect("a step");
     }
-    let mut parents = Vec::new();
-    for (e, env) in v.envs().iter().enumerate() {
-        parents.extend(env.graph().parents().iter().map(|&p| {
-            if p < 0 {
-                -1
-            } else {
-                (e * 6) as i32 + p
-            }
-        }));
-    }
-    (v.observations().to_vec(), parents)
+    (v.observations().to_vec(), v.forest().clone())
 }
 
 fn main() {
@@ -59,15 +49,14 @@ fn main() {
         let name = kind.name();
         let flat = FlatPolicy::new(kind, &PolicyConfig::default(), obs_dim, 6, 0).unwrap();
         // Inference: 16 arenas x 6 limbs with message passing.
-        let (obs, parents) = sample_graphs(16, 1);
-        let forest = Forest::from_parents(&parents).unwrap();
+        let (obs, forest) = sample_graphs(16, 1);
         let device = cpu();
         let policy = Policy::from_flat(&flat, &device);
         let (mut burn_times, mut fused_times) = (Vec::new(), Vec::new());
         let mut ws = Workspace::new();
         for _ in 0..repeats.max(3) * 20 {
             let t0 = Instant::now();
-            let plan = LevelPlan::from_parents(&parents).to_device(&device);
+            let plan = LevelPlan::of(&forest).to_device(&device);
             let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [96, obs_dim]), &device);
             std::hint::black_box(policy.forward(x, &plan).into_data());
             burn_times.push(t0.elapsed().as_secs_f64() * 1e3);
@@ -82,16 +71,15 @@ fn main() {
             b / f
         );
         // One forward + backward + RMSProp step over a whole 2048-step rollout as one batch.
-        let (obs, parents) = sample_graphs(2048, 2);
-        let forest = Forest::from_parents(&parents).unwrap();
-        let rows = parents.len();
+        let (obs, forest) = sample_graphs(2048, 2);
+        let rows = forest.len();
         let ad = cpu().autodiff();
         let mut policy = Policy::from_flat(&flat, &ad);
         let mut optim = burn::optim::RmsPropConfig::new()
             .with_momentum(0.0)
             .with_grad_clipping(Some(burn::grad_clipping::GradientClippingConfig::Norm(0.5)))
             .init();
-        let plan = LevelPlan::from_parents(&parents).to_device(&ad);
+        let plan = LevelPlan::of(&forest).to_device(&ad);
         let mut burn_times = Vec::new();
         for _ in 0..repeats.max(3) {
             let t0 = Instant::now();

@@ -27,6 +27,13 @@ impl Forest {
         Self::default()
     }
 
+    /// Makes room for exactly `rows` more rows (a batch whose size is known).
+    pub fn reserve(&mut self, rows: usize) {
+        self.parents.reserve_exact(rows);
+        self.depth.reserve_exact(rows);
+        self.roots.reserve_exact(rows);
+    }
+
     /// Removes every row, keeping the buffers.
     pub fn clear(&mut self) {
         self.parents.clear();

@@ -106,7 +106,6 @@ pub struct VecEnv {
     outcomes: Vec<StepOutcome>,
     obs: Vec<f32>,
     final_obs: Vec<f32>,
-    final_parents: Vec<i32>,
     final_graphs: Vec<AssemblyGraph>,
     forest: Forest,
     rewards: Vec<f32>,
@@ -225,7 +224,6 @@ impl VecEnv {
             outcomes: vec![StepOutcome::default(); num_envs],
             obs: vec![0.0; num_envs * n * OBS_DIM],
             final_obs: vec![0.0; num_envs * n * OBS_DIM],
-            final_parents: vec![-1; num_envs * n],
             final_graphs: vec![AssemblyGraph::new(n); num_envs],
             forest: Forest::new(),
             rewards: vec![0.0; num_envs * n],
@@ -351,7 +349,6 @@ impl VecEnv {
             self.rewards[k * n..(k + 1) * n].copy_from_slice(env.rewards());
             if o.terminated || o.truncated {
                 self.final_obs[k * stride..(k + 1) * stride].copy_from_slice(env.observations());
-                self.final_parents[k * n..(k + 1) * n].copy_from_slice(env.graph().parents());
                 self.final_graphs[k].clone_from(env.graph());
                 self.finished.push(FinishedEpisode {
                     env: k,
@@ -512,12 +509,6 @@ impl VecEnv {
     /// Final observations of the episodes that ended in the last step (stale elsewhere).
     pub fn final_observations(&self) -> &[f32] {
         &self.final_obs
-    }
-
-    /// Assembly graphs (parent per limb, −1 for none) at the end of the episodes that ended in
-    /// the last step, `num_envs × num_limbs` (stale elsewhere).
-    pub fn final_parents(&self) -> &[i32] {
-        &self.final_parents
     }
 
     /// The assembly graphs of the episodes that ended in the last step, one per arena

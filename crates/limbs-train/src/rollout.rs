@@ -58,6 +58,7 @@ impl Rollout {
         }
         fresh(&mut self.obs, rows * OBS_DIM);
         self.graph.clear();
+        self.graph.reserve(rows);
         fresh(&mut self.torque, rows * 3);
         for v in [
             &mut self.link,

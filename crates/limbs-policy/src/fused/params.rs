@@ -74,7 +74,10 @@ impl Layout {
         num_limbs: usize,
     ) -> Result<Self, PolicyError> {
         cfg.validate()?;
-        if kind == PolicyKind::Monolithic && num_limbs == 0 {
+        let unit = super::network::unit(kind);
+        // A kind that does not follow the graph acts for a fixed limb count (monolithic).
+        let per_step = !unit.follows_graph();
+        if per_step && num_limbs == 0 {
             return Err(PolicyError::InvalidConfig {
                 field: "num_limbs".into(),
                 value: "0".into(),
@@ -82,7 +85,7 @@ impl Layout {
             });
         }
         let m = cfg.message_dim;
-        let (main, up) = super::network::unit(kind).widths(cfg, obs_dim, num_limbs);
+        let (main, up) = unit.widths(cfg, obs_dim, num_limbs);
         let mut tensors = Vec::new();
         let mut len = 0usize;
         let mut push = |name: String, shape: Vec<usize>| {
@@ -110,11 +113,7 @@ impl Layout {
             kind,
             obs_dim,
             message_dim: m,
-            num_limbs: if kind == PolicyKind::Monolithic {
-                num_limbs
-            } else {
-                0
-            },
+            num_limbs: if per_step { num_limbs } else { 0 },
             main,
             up,
             log_std,
@@ -208,28 +207,25 @@ impl FlatPolicy {
         let layout = Layout::new(kind, cfg, obs_dim, num_limbs)?;
         let mut values = vec![0.0f32; layout.len];
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let head_bias = |rows: usize, messages: usize| {
-            let mut b = Vec::with_capacity(rows * OUT_DIM + messages);
-            for _ in 0..rows {
-                b.extend([
-                    0.0,
-                    0.0,
-                    0.0,
-                    cfg.init_link_logit,
-                    cfg.init_unlink_logit,
-                    0.0,
-                ]);
-            }
-            b.extend(std::iter::repeat_n(0.0, messages));
-            b
-        };
+        // The action network's output: one row per limb it acts for (a DGN's one limb, a
+        // monolithic policy's `num_limbs`), then message columns (zero biases).
+        let rows = layout.num_limbs.max(1);
+        let head_cols = OUT_DIM * rows;
+        let mut bias = Vec::with_capacity(layout.main.output());
+        for _ in 0..rows {
+            bias.extend([
+                0.0,
+                0.0,
+                0.0,
+                cfg.init_link_logit,
+                cfg.init_unlink_logit,
+                0.0,
+            ]);
+        }
+        bias.resize(layout.main.output(), 0.0);
         if let Some(up) = &layout.up {
             init_net(&mut rng, up, 0, None, &mut values);
         }
-        let (head_cols, bias) = match kind {
-            PolicyKind::Monolithic => (OUT_DIM * num_limbs, head_bias(num_limbs, 0)),
-            _ => (OUT_DIM, head_bias(1, cfg.message_dim)),
-        };
         init_net(&mut rng, &layout.main, head_cols, Some(&bias), &mut values);
         values[layout.log_std..layout.log_std + 3].fill(cfg.init_log_std);
         Ok(Self { layout, values })
