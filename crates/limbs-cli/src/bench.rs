@@ -245,18 +245,18 @@ fn dump_rollout(
         let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
         std::fs::write(dir.join(name), bytes).with_context(|| format!("writing {name}"))
     };
-    f32s("obs.f32", &ro.obs)?;
-    f32s("torque.f32", &ro.torque)?;
-    f32s("link.f32", &ro.link)?;
-    f32s("unlink.f32", &ro.unlink)?;
-    f32s("log_prob.f32", &ro.log_prob)?;
-    f32s("value.f32", &ro.value)?;
+    f32s("obs.f32", &ro.transitions.obs)?;
+    f32s("torque.f32", &ro.transitions.torque)?;
+    f32s("link.f32", &ro.transitions.link)?;
+    f32s("unlink.f32", &ro.transitions.unlink)?;
+    f32s("log_prob.f32", &ro.transitions.log_prob)?;
+    f32s("value.f32", &ro.transitions.value)?;
     f32s("advantages.f32", &adv.advantages)?;
     f32s("returns.f32", &adv.returns)?;
     // Each row's parent within its arena's block of `limbs` rows (−1: a root).
     let n = ro.limbs;
-    let parents: Vec<u8> = (0..ro.graph.len() / n)
-        .flat_map(|b| ro.graph.local_parents(b * n..(b + 1) * n))
+    let parents: Vec<u8> = (0..ro.transitions.graph.len() / n)
+        .flat_map(|b| ro.transitions.graph.local_parents(b * n..(b + 1) * n))
         .flat_map(|x| x.to_le_bytes())
         .collect();
     std::fs::write(dir.join("parents.i32"), parents)?;

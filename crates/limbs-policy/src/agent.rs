@@ -137,6 +137,11 @@ impl Agent {
         &self.normed
     }
 
+    /// The samples of the last [`Agent::act_rows`] (one per row).
+    pub fn samples(&self) -> &[Sample] {
+        &self.samples
+    }
+
     /// Value estimates (one per row) of raw observations, without acting or updating the
     /// statistics.
     pub fn values(&mut self, raw_obs: &[f32], forest: &Forest) -> Vec<f32> {

@@ -100,7 +100,8 @@ pub fn ppo_loss(out: Tensor<2>, log_std: Tensor<1>, mb: &Minibatch, cfg: &PpoCon
 mod tests {
     use super::*;
     use crate::cpu;
-    use limbs_train::loss::{loss_gradient, MinibatchCounts, RowBatch};
+    use limbs_train::loss::{loss_gradient, MinibatchCounts, Targets};
+    use limbs_train::transition::Transitions;
 
     const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
     const LN2: f64 = std::f64::consts::LN_2;
@@ -300,14 +301,16 @@ mod tests {
                     .into_data()
                     .try_to_vec::<f32>()
                     .unwrap();
-                let batch = RowBatch {
-                    steps: g,
+                let batch = Transitions {
                     limbs: n,
-                    torque: &torque,
-                    link: &link,
-                    unlink: &unlink,
-                    old_log_prob: &old_lp,
-                    old_value: &old_v,
+                    torque: torque.clone(),
+                    link: link.clone(),
+                    unlink: unlink.clone(),
+                    log_prob: old_lp.clone(),
+                    value: old_v.clone(),
+                    ..Transitions::default()
+                };
+                let targets = Targets {
                     advantages: adv,
                     returns: &returns,
                 };
@@ -321,7 +324,8 @@ mod tests {
                 };
                 let mut d_out = Vec::new();
                 let ls = [log_std[0], log_std[1], log_std[2]];
-                let (d_ls, sums) = loss_gradient(&out, ls, &batch, counts, &cfg, &mut d_out);
+                let (d_ls, sums) =
+                    loss_gradient(&out, ls, &batch, targets, counts, &cfg, &mut d_out);
                 let what = format!("{mode:?}, clip_value {clip_value}");
                 for (k, (a, b)) in d_out.iter().zip(&want_out).enumerate() {
                     assert!(

@@ -19,6 +19,7 @@ pub mod reward_scale;
 pub mod rollout;
 pub mod run_folder;
 pub mod trainer;
+pub mod transition;
 
 pub use checkpoint::{load_model, Loaded};
 pub use config::{AdvantageMode, PpoConfig, TrainConfig};

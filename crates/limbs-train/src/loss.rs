@@ -7,36 +7,23 @@
 //!
 //! [`loss_gradient`] is what training runs: the loss's terms and its gradient with respect
 //! to the policy outputs and the torque log-std, in closed form, over plain slices (a shard
-//! of a minibatch at a time). The `limbs-reference` crate writes the same loss on burn
+//! of a minibatch's [`Transitions`] at a time). The `limbs-reference` crate writes the same loss on burn
 //! tensors and holds this gradient to burn's autodiff of it.
 
 use limbs_policy::config::VALUE;
 use limbs_policy::dist::{softplus_f32 as softplus, HALF_LN_2PI};
 
 use crate::config::{AdvantageMode, PpoConfig};
+use crate::transition::Transitions;
 
 fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + (-x).exp())
 }
 
-/// Some rows of a minibatch (whole environment steps, `steps × limbs` rows, row-major) as
-/// slices: what was sampled and what the update aims at.
+/// What the update aims at on some rows of a minibatch (one entry per row of their
+/// [`Transitions`]).
 #[derive(Debug, Clone, Copy)]
-pub struct RowBatch<'a> {
-    /// Environment steps.
-    pub steps: usize,
-    /// Limbs per step.
-    pub limbs: usize,
-    /// Stored (unclamped) torques, `rows × 3`.
-    pub torque: &'a [f32],
-    /// Link decisions 0/1, per row.
-    pub link: &'a [f32],
-    /// Unlink decisions 0/1, per row.
-    pub unlink: &'a [f32],
-    /// Log-probabilities at sampling time, per row.
-    pub old_log_prob: &'a [f32],
-    /// Value estimates at sampling time, per row.
-    pub old_value: &'a [f32],
+pub struct Targets<'a> {
     /// Advantages per row (in `joint` mode the step's advantage on each of its rows).
     pub advantages: &'a [f32],
     /// Returns (value targets), per row.
@@ -79,20 +66,22 @@ pub struct MinibatchCounts {
     pub ratios: usize,
 }
 
-/// The PPO loss of `batch` under the policy outputs `out` (`rows × OUT_DIM`) and the torque
-/// log-std `log_std`: fills `d_out` with ∂loss/∂out (`rows × OUT_DIM`) and returns
+/// The PPO loss of `batch` (some whole environment steps of a minibatch, aiming at
+/// `targets`) under the policy outputs `out` (`rows × OUT_DIM`) and the torque log-std
+/// `log_std`: fills `d_out` with ∂loss/∂out (`rows × OUT_DIM`) and returns
 /// ∂loss/∂log_std and the sums of the terms. The loss is the minibatch mean (`counts`), so
 /// the gradients of the shards of a minibatch add up to the minibatch's gradient.
 pub fn loss_gradient(
     out: &[f32],
     log_std: [f32; 3],
-    batch: &RowBatch,
+    batch: &Transitions,
+    targets: Targets,
     counts: MinibatchCounts,
     cfg: &PpoConfig,
     d_out: &mut Vec<f32>,
 ) -> ([f32; 3], LossSums) {
     use limbs_policy::config::{LINK, OUT_DIM, UNLINK};
-    let rows = batch.steps * batch.limbs;
+    let rows = batch.rows();
     assert_eq!(out.len(), rows * OUT_DIM, "outputs: rows × OUT_DIM");
     d_out.clear();
     d_out.resize(rows * OUT_DIM, 0.0);
@@ -133,19 +122,15 @@ pub fn loss_gradient(
     match cfg.advantages {
         AdvantageMode::PerLimb => {
             for r in 0..rows {
-                d_lp[r] = ratio_term(
-                    lp[r] - batch.old_log_prob[r],
-                    batch.advantages[r],
-                    &mut sums,
-                );
+                d_lp[r] = ratio_term(lp[r] - batch.log_prob[r], targets.advantages[r], &mut sums);
             }
         }
         AdvantageMode::Joint => {
             let n = batch.limbs;
-            for s in 0..batch.steps {
+            for s in 0..batch.steps() {
                 let span = s * n..(s + 1) * n;
-                let log_ratio: f32 = span.clone().map(|r| lp[r] - batch.old_log_prob[r]).sum();
-                let d = ratio_term(log_ratio, batch.advantages[s * n], &mut sums);
+                let log_ratio: f32 = span.clone().map(|r| lp[r] - batch.log_prob[r]).sum();
+                let d = ratio_term(log_ratio, targets.advantages[s * n], &mut sums);
                 d_lp[span].fill(d);
             }
         }
@@ -173,10 +158,10 @@ pub fn loss_gradient(
         sums.entropy += h as f64;
         // Value loss.
         let v = o[VALUE];
-        let ret = batch.returns[r];
+        let ret = targets.returns[r];
         let err = (v - ret) * (v - ret);
         let (loss, d_v) = if cfg.clip_value {
-            let old = batch.old_value[r];
+            let old = batch.value[r];
             let delta = v - old;
             let v_clip = old + delta.clamp(-clip, clip);
             let err_clip = (v_clip - ret) * (v_clip - ret);

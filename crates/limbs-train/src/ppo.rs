@@ -9,16 +9,16 @@
 //! has threads, whose gradients are summed in a fixed order.
 
 use limbs_policy::{FlatPolicy, Workspace};
-use limbs_sim::{Forest, OBS_DIM};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::config::{AdvantageMode, PpoConfig};
 use crate::gae::gae;
-use crate::loss::{loss_gradient, LossSums, MinibatchCounts, RowBatch};
+use crate::loss::{loss_gradient, LossSums, MinibatchCounts, Targets};
 use crate::optim::RmsProp;
 use crate::rollout::Rollout;
+use crate::transition::Transitions;
 
 /// Shards per minibatch: each minibatch's environment steps are cut into this many
 /// contiguous parts whose gradients are computed independently (on as many threads as the
@@ -43,19 +43,11 @@ pub struct UpdateStats {
     pub explained_variance: f64,
 }
 
-/// One shard of a minibatch: its rows gathered from the rollout and its buffers, reused
-/// from minibatch to minibatch.
+/// One shard of a minibatch: the transitions of some of its environment steps with their
+/// targets, and the buffers of their gradient, reused from minibatch to minibatch.
 #[derive(Default)]
 struct Shard {
-    steps: usize,
-    /// The rollout row of each of the shard's rows (their observations are read in place).
-    source: Vec<usize>,
-    graph: Forest,
-    torque: Vec<f32>,
-    link: Vec<f32>,
-    unlink: Vec<f32>,
-    old_log_prob: Vec<f32>,
-    old_value: Vec<f32>,
+    batch: Transitions,
     advantages: Vec<f32>,
     returns: Vec<f32>,
     ws: Workspace,
@@ -69,65 +61,37 @@ impl Shard {
     /// Gathers the rows of environment steps `steps` (indices `t·E + env`) of `ro`.
     fn gather(&mut self, ro: &Rollout, steps: &[usize], adv: &[f32], returns: &[f32]) {
         let n = ro.limbs;
-        self.steps = steps.len();
-        self.source.clear();
-        for v in [
-            &mut self.torque,
-            &mut self.link,
-            &mut self.unlink,
-            &mut self.old_log_prob,
-            &mut self.old_value,
-            &mut self.advantages,
-            &mut self.returns,
-        ] {
-            v.clear();
-        }
-        self.graph.clear();
+        self.batch.clear(n);
+        self.advantages.clear();
+        self.returns.clear();
         for &s in steps {
-            // Its rows are contiguous in the rollout, one block of the rollout's graph.
-            let r0 = s * n;
-            self.source.extend(r0..r0 + n);
-            self.graph.extend_from(&ro.graph, r0..r0 + n);
-            self.torque
-                .extend_from_slice(&ro.torque[r0 * 3..(r0 + n) * 3]);
-            self.link.extend_from_slice(&ro.link[r0..r0 + n]);
-            self.unlink.extend_from_slice(&ro.unlink[r0..r0 + n]);
-            self.old_log_prob
-                .extend_from_slice(&ro.log_prob[r0..r0 + n]);
-            self.old_value.extend_from_slice(&ro.value[r0..r0 + n]);
-            self.advantages.extend_from_slice(&adv[r0..r0 + n]);
-            self.returns.extend_from_slice(&returns[r0..r0 + n]);
+            // Its rows are contiguous in the rollout.
+            let rows = s * n..(s + 1) * n;
+            self.batch.extend_from(&ro.transitions, rows.clone());
+            self.advantages.extend_from_slice(&adv[rows.clone()]);
+            self.returns.extend_from_slice(&returns[rows]);
         }
     }
 
-    /// Forward, loss and backward of the shard (gathered from `ro`) under `policy`: fills
-    /// `grads`, `d_log_std` and `sums`.
-    fn gradient(
-        &mut self,
-        policy: &FlatPolicy,
-        ro: &Rollout,
-        counts: MinibatchCounts,
-        cfg: &PpoConfig,
-    ) {
-        let limbs = ro.limbs;
+    /// Forward, loss and backward of the gathered shard under `policy`: fills `grads`,
+    /// `d_log_std` and `sums`.
+    fn gradient(&mut self, policy: &FlatPolicy, counts: MinibatchCounts, cfg: &PpoConfig) {
         self.grads.clear();
         self.grads.resize(policy.layout.len, 0.0);
-        let source = &self.source;
-        let obs_row = |r: usize| &ro.obs[source[r] * OBS_DIM..(source[r] + 1) * OBS_DIM];
-        let out = policy.forward_rows(obs_row, &self.graph, &mut self.ws);
-        let batch = RowBatch {
-            steps: self.steps,
-            limbs,
-            torque: &self.torque,
-            link: &self.link,
-            unlink: &self.unlink,
-            old_log_prob: &self.old_log_prob,
-            old_value: &self.old_value,
+        let out = policy.forward(&self.batch.obs, &self.batch.graph, &mut self.ws);
+        let targets = Targets {
             advantages: &self.advantages,
             returns: &self.returns,
         };
-        let (d_log_std, sums) =
-            loss_gradient(out, policy.log_std(), &batch, counts, cfg, &mut self.d_out);
+        let (d_log_std, sums) = loss_gradient(
+            out,
+            policy.log_std(),
+            &self.batch,
+            targets,
+            counts,
+            cfg,
+            &mut self.d_out,
+        );
         policy.backward(&mut self.ws, &self.d_out, &mut self.grads);
         self.d_log_std = d_log_std;
         self.sums = sums;
@@ -137,9 +101,9 @@ impl Shard {
 /// GAE advantages and returns of every limb row of `ro` (before any normalisation).
 pub fn per_limb_advantages(ro: &Rollout, cfg: &PpoConfig) -> crate::gae::Advantages {
     gae(
-        &ro.reward,
-        &ro.value,
-        &ro.reset,
+        &ro.transitions.reward,
+        &ro.transitions.value,
+        &ro.transitions.reset,
         &ro.last_value,
         cfg.gamma,
         cfg.gae_lambda,
@@ -169,10 +133,10 @@ pub fn targets(ro: &Rollout, cfg: &PpoConfig) -> PpoTargets {
             // One stream per environment: summed rewards and values.
             let sum =
                 |v: &[f32]| -> Vec<f32> { v.chunks_exact(n).map(|c| c.iter().sum()).collect() };
-            let reset_env: Vec<bool> = ro.reset.chunks_exact(n).map(|c| c[0]).collect();
+            let reset_env: Vec<bool> = ro.transitions.reset.chunks_exact(n).map(|c| c[0]).collect();
             let joint = gae(
-                &sum(&ro.reward),
-                &sum(&ro.value),
+                &sum(&ro.transitions.reward),
+                &sum(&ro.transitions.value),
                 &reset_env,
                 &sum(&ro.last_value),
                 cfg.gamma,
@@ -198,7 +162,7 @@ pub fn targets(ro: &Rollout, cfg: &PpoConfig) -> PpoTargets {
         let var_r = returns.iter().map(|&r| (r as f64 - m).powi(2)).sum::<f64>();
         let var_e = returns
             .iter()
-            .zip(&ro.value)
+            .zip(&ro.transitions.value)
             .map(|(&r, &v)| (r as f64 - v as f64).powi(2))
             .sum::<f64>();
         if var_r > 0.0 {
@@ -278,8 +242,8 @@ pub fn update(
                         &adv,
                         returns,
                     );
-                    if s.steps > 0 {
-                        s.gradient(frozen, ro, counts, cfg);
+                    if s.batch.rows() > 0 {
+                        s.gradient(frozen, counts, cfg);
                     } else {
                         s.grads.clear();
                         s.grads.resize(frozen.layout.len, 0.0);

@@ -1,16 +1,19 @@
 //! Collecting a rollout: the policy acts in a batch of arenas for a fixed number of steps.
 //!
-//! Rows are limbs: row `e·N + i` is limb i of environment e. Each step stores the normalised
-//! observations, the assembly graph (so that PPO re-evaluates the policy on the graph it
-//! acted on), the sampled actions with their log-probabilities and values, and the scaled
-//! rewards, with `γ·V(final observation)` folded into the reward of a time-limit truncation.
+//! Rows are limbs: row `e·N + i` is limb i of environment e. Each step appends one block of
+//! [`Transitions`]: the normalised observations, the assembly graph (so that PPO
+//! re-evaluates the policy on the graph it acted on), the sampled actions with their
+//! log-probabilities and values, and the scaled rewards, with `γ·V(final observation)` folded
+//! into the reward of a time-limit truncation.
 
 use limbs_policy::Agent;
 use limbs_sim::{EpisodeStats, Forest, LimbAction, VecEnv, OBS_DIM};
 
 use crate::reward_scale::RewardScaler;
+use crate::transition::Transitions;
 
-/// One rollout, `steps × rows` with `rows = envs × limbs`.
+/// One rollout, `steps × rows` with `rows = envs × limbs`, in step order (row
+/// `t·rows + e·limbs + i` is limb i of environment e at step t).
 #[derive(Debug, Clone, Default)]
 pub struct Rollout {
     /// Steps per environment.
@@ -19,25 +22,8 @@ pub struct Rollout {
     pub envs: usize,
     /// Limbs per environment.
     pub limbs: usize,
-    /// Normalised observations, `[t][row][OBS_DIM]`.
-    pub obs: Vec<f32>,
-    /// The assembly graph of every step's rows, `[t][row]`: one block of `limbs` rows per
-    /// environment and step, as the arenas gave it ([`limbs_sim::VecEnv::forest`]).
-    pub graph: Forest,
-    /// Sampled (unclamped) torques, `[t][row][3]`.
-    pub torque: Vec<f32>,
-    /// Link decisions (0/1), `[t][row]`.
-    pub link: Vec<f32>,
-    /// Unlink decisions (0/1), `[t][row]`.
-    pub unlink: Vec<f32>,
-    /// Log-probabilities at sampling time, `[t][row]`.
-    pub log_prob: Vec<f32>,
-    /// Value estimates, `[t][row]`.
-    pub value: Vec<f32>,
-    /// Scaled rewards (truncation bootstrap folded in), `[t][row]`.
-    pub reward: Vec<f32>,
-    /// Whether the episode ended at this step, `[t][row]`.
-    pub reset: Vec<bool>,
+    /// What happened at every limb-step.
+    pub transitions: Transitions,
     /// Values of the observations after the last step, `[row]`.
     pub last_value: Vec<f32>,
     /// Episodes that finished during the rollout.
@@ -48,28 +34,11 @@ impl Rollout {
     /// Empties every buffer (keeping its memory) and reserves room for `steps` steps of
     /// `envs × limbs` rows, so that a collection neither grows nor faults in its buffers.
     fn reset_for(&mut self, steps: usize, envs: usize, limbs: usize) {
-        let rows = steps * envs * limbs;
         self.steps = steps;
         self.envs = envs;
         self.limbs = limbs;
-        fn fresh<T>(v: &mut Vec<T>, len: usize) {
-            v.clear();
-            v.reserve_exact(len);
-        }
-        fresh(&mut self.obs, rows * OBS_DIM);
-        self.graph.clear();
-        self.graph.reserve(rows);
-        fresh(&mut self.torque, rows * 3);
-        for v in [
-            &mut self.link,
-            &mut self.unlink,
-            &mut self.log_prob,
-            &mut self.value,
-            &mut self.reward,
-        ] {
-            fresh(v, rows);
-        }
-        fresh(&mut self.reset, rows);
+        self.transitions.clear(limbs);
+        self.transitions.reserve_exact(steps * envs * limbs);
         self.last_value.clear();
         self.finished.clear();
     }
@@ -164,16 +133,8 @@ impl Collector {
             let raw = self.envs.observations();
             self.agent.observe(raw);
             let forest = self.envs.forest();
-            let samples = self.agent.act_rows(raw, forest, &mut self.actions);
-            for s in samples {
-                ro.torque.extend_from_slice(&s.torque);
-                ro.link.push(s.link as u8 as f32);
-                ro.unlink.push(s.unlink as u8 as f32);
-                ro.log_prob.push(s.log_prob);
-                ro.value.push(s.value);
-            }
-            ro.obs.extend_from_slice(self.agent.normalized());
-            ro.graph.extend_from(forest, 0..rows);
+            self.agent.act_rows(raw, forest, &mut self.actions);
+            ro.transitions.push_action(&self.agent, forest);
             self.envs.step(&self.actions)?;
             let mut r = self.envs.rewards().to_vec();
             for (k, o) in self.envs.outcomes().iter().enumerate() {
@@ -210,8 +171,7 @@ impl Collector {
                     }
                 }
             }
-            ro.reward.extend_from_slice(&r);
-            ro.reset.extend_from_slice(&reset);
+            ro.transitions.push_outcome(&r, &reset);
             ro.finished
                 .extend(self.envs.finished_episodes().into_iter().map(|f| f.stats));
         }

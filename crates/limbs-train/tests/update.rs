@@ -85,16 +85,11 @@ fn a_recycled_rollout_is_refilled_exactly_as_a_fresh_one() {
     let (ra, rb) = (a.collect(12).unwrap(), b.collect(12).unwrap());
     assert_eq!((ra.steps, ra.envs, ra.limbs), (12, 4, 6));
     assert_eq!(
-        ra.obs.len(),
+        ra.transitions.obs.len(),
         12 * 4 * 6 * OBS_DIM,
         "no rows left over from the first"
     );
-    assert_eq!(ra.obs, rb.obs);
-    assert_eq!(ra.graph, rb.graph);
-    assert_eq!(ra.torque, rb.torque);
-    assert_eq!((&ra.link, &ra.unlink), (&rb.link, &rb.unlink));
-    assert_eq!((&ra.log_prob, &ra.value), (&rb.log_prob, &rb.value));
-    assert_eq!((&ra.reward, &ra.reset), (&rb.reward, &rb.reset));
+    assert_eq!(ra.transitions, rb.transitions);
     assert_eq!(ra.last_value, rb.last_value);
     assert_eq!(ra.finished.len(), rb.finished.len());
 }
