@@ -1,5 +1,5 @@
 """How fast a locomotion policy's limbs move alone and in its own assemblies, and how long
-its docks last, measured from recordings (issue 13, docs/calibration.md section 20).
+its docks last, measured from recordings (issue 13, docs/calibration.md experiment 20).
 
     python docs/calibration/assembly_speed.py LIMBS_BIN MODEL_DIR [--episodes 3] [--steps 1200]
 

@@ -1,4 +1,4 @@
-"""Contacts after an unlink, measured from recordings (issue 13, docs/calibration.md section 12).
+"""Contacts after an unlink, measured from recordings (issue 13, docs/calibration.md experiment 12).
 
     python docs/calibration/contacts.py LIMBS_BIN MODEL_DIR [--episodes 3] [--steps 1200]
 

@@ -1,5 +1,5 @@
 """How deep limbs sink into the ground, and whether a landing throws them back up, measured
-from recordings (issue 13, docs/calibration.md section 17).
+from recordings (issue 13, docs/calibration.md experiment 17).
 
     python docs/calibration/landing.py LIMBS_BIN (--model DIR | --policy random) [--episodes 3] [--steps 1200]
         [--scenario S] [--set KEY=VALUE ...]

@@ -1,5 +1,5 @@
 """Prints the torque log-stds (`policy.log_std`: bending x, bending y, axial; natural log of
-the std in torque limits) and the stds of trained policies (issue 13, calibration section 38).
+the std in torque limits) and the stds of trained policies (issue 13, calibration experiment 38).
 
     python3 docs/calibration/log_std.py models/standup/dgn/seed0/final.safetensors ...
 

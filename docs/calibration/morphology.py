@@ -1,4 +1,4 @@
-"""Shapes of the assemblies a stand-up model builds (issue 13, docs/calibration.md section 9).
+"""Shapes of the assemblies a stand-up model builds (issue 13, docs/calibration.md experiment 9).
 
     python docs/calibration/morphology.py LIMBS_BIN MODEL_DIR [MODEL_DIR ...] [--episodes 5] [-- --set KEY=VALUE ...]
 

@@ -4,7 +4,7 @@ A single-file, read-top-to-bottom trainer in the style of CleanRL's ppo_continuo
 with the paper's (and `limbs train`'s) hyper-parameters: RMSProp 3e-4 (held constant by
 default; `--anneal-lr` decays it linearly to 0 over the run, as `limbs train`'s default
 `ppo.lr_decay` does: over a 2M-step run that stops the DGN at the lying-down level,
-docs/calibration.md section 7), gamma 0.995, GAE lambda 0.95, 2048 env steps per update (16 arenas x 128 steps), 4 epochs of
+docs/calibration.md experiment 7), gamma 0.995, GAE lambda 0.95, 2048 env steps per update (16 arenas x 128 steps), 4 epochs of
 32 minibatches of whole env steps, clip 0.2 (value clipped too), entropy 0.01, each
 parameter tensor's gradient norm clipped to 0.5, per-limb advantages, observations
 normalised by running statistics (clipped at 10) and per-limb rewards scaled by the running
@@ -49,7 +49,7 @@ def parse_args():
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--anneal-lr", action=argparse.BooleanOptionalAction, default=False,
                    help="decay the learning rate linearly to 0 over the run (limbs train's "
-                        "ppo.lr_decay); off by default: see docs/calibration.md section 7")
+                        "ppo.lr_decay); off by default: see docs/calibration.md experiment 7")
     p.add_argument("--gamma", type=float, default=0.995)
     p.add_argument("--gae-lambda", type=float, default=0.95)
     p.add_argument("--update-epochs", type=int, default=4)

@@ -6,8 +6,10 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use limbs_policy::ActionMode;
 use limbs_sim::controllers::{Controller, RandomController, UprightController};
+use limbs_sim::evaluation::evaluate_from;
 use limbs_sim::record::record_episode;
-use limbs_sim::{evaluate, scenario, EnvConfig, EvalSpec};
+use limbs_sim::{scenario, EnvConfig, EvalSpec};
+use limbs_train::curriculum::start_for;
 
 use crate::{PolicyName, ScenarioArgs};
 
@@ -143,6 +145,7 @@ pub fn record(
     let rec = record_episode(
         a.controller.as_mut(),
         a.env.clone(),
+        start_for(&a.env),
         seed,
         steps,
         &a.scenario,
@@ -169,7 +172,7 @@ fn evaluation(
     args: &ScenarioArgs,
     spec: EvalSpec,
 ) -> Result<(String, serde_json::Value)> {
-    let r = evaluate(a.controller.as_mut(), &a.env, spec)?;
+    let r = evaluate_from(a.controller.as_mut(), &a.env, &start_for(&a.env), spec)?;
     let s = r.summary();
     let EvalSpec {
         episodes,

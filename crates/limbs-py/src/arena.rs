@@ -1,6 +1,7 @@
 //! `Arena`: one environment of N limbs.
 
 use limbs_sim::{Env, EnvConfig, Task, OBS_DIM};
+use limbs_train::curriculum::start_for;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -21,7 +22,7 @@ impl Arena {
     /// An arena of `cfg`, first episode from `seed`; `scenario` labels it.
     pub fn from_config(cfg: EnvConfig, seed: u64, scenario: &str) -> PyResult<Self> {
         Ok(Self {
-            env: Some(Env::new(cfg, seed).map_err(sim_err)?),
+            env: Some(Env::with_start(cfg.clone(), seed, start_for(&cfg)).map_err(sim_err)?),
             scenario: scenario.to_string(),
         })
     }

@@ -77,7 +77,8 @@ impl Batch {
         }
         let cfg = convert::resolve(scenario, &overrides)?;
         let num_limbs = cfg.episode.num_limbs;
-        let envs = VecEnv::new(cfg, num_envs, seed, threads)
+        let start = limbs_train::curriculum::start_for(&cfg);
+        let envs = VecEnv::with_start(cfg, num_envs, seed, threads, start)
             .map_err(sim_err)?
             .with_autoreset(mode)
             .with_linger(std::time::Duration::from_micros(linger_us));

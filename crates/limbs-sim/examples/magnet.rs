@@ -1,5 +1,5 @@
 //! What the magnet's force cap (`limb.magnet_force`, N) does to docking, with no policy in
-//! the loop (docs/calibration.md, section 41). For each cap given on the command line
+//! the loop (docs/calibration.md, experiment 41). For each cap given on the command line
 //! (default 30, 60, 100, 200, 300) it prints two kinds of rows:
 //!
 //! - `pair`: two limbs lying end to end on flat ground with a gap of `gap` metres between the

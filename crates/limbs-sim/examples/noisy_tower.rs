@@ -2,7 +2,7 @@
 //! stand-up arena's six-limb chain with Gaussian noise of std σ (in torque limits) added to
 //! every torque component at every step, clamped to [−1, 1] as a sampled policy's actions
 //! are. Prints, per σ, the normalised stand-up score (mean top height per step, limb
-//! lengths) over `EPISODES` episodes of 1200 steps (docs/calibration.md, section 38).
+//! lengths) over `EPISODES` episodes of 1200 steps (docs/calibration.md, experiment 38).
 //! With `GAIN=g` in the environment the law's torques are first multiplied by g (a mean
 //! that saturates, as a policy whose std has grown learns to output), then noised.
 //!

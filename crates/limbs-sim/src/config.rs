@@ -42,7 +42,7 @@ pub struct WorldConfig {
 #[serde(rename_all = "snake_case")]
 pub enum UnlinkContacts {
     /// In the step of the unlink, overlapping or not: capsules that overlap there (up to
-    /// 0.2 m at the joint, `docs/calibration.md` section 12) are pushed apart by the solver.
+    /// 0.2 m at the joint, `docs/calibration.md` experiment 12) are pushed apart by the solver.
     #[default]
     AtOnce,
     /// Once the two capsules no longer overlap (checked after every step), so that no
@@ -146,7 +146,7 @@ pub struct LimbConfig {
     pub actuation: Actuation,
     /// Frame of the vector observations, `"world"` or `"limb"` ([`SensorFrame`]; the
     /// layout and size are the same). Default `"world"`. No heading in `"limb"`: a stand-up lever
-    /// (docs/calibration.md, sections 39-40).
+    /// (docs/calibration.md, experiments 39-40).
     pub sensor_frame: SensorFrame,
 }
 
@@ -284,8 +284,10 @@ pub struct EpisodeConfig {
     /// limb k's parent end; several chains with `chain_length`) whose limbs may then unlink
     /// and relink as usual. Default 0 (the
     /// paper: limbs start apart; no draw is made, so streams are those of a config without
-    /// it). Valid: [0, 1]. A training-curriculum lever of the calibration study;
-    /// ignored by `chain`, which always starts linked.
+    /// it). Valid: [0, 1]. A training start curriculum, lever of the calibration study: run
+    /// by the training crate's `curriculum::ChainStart` ([`crate::EpisodeStart`]); an arena
+    /// built without it ([`crate::PaperStart`]) refuses a value other than 0. Ignored by
+    /// `chain`, which always starts linked.
     pub start_as_chain: f32,
     /// Limbs per chain when an episode starts linked (`chain`, or `start_as_chain`): 0, the
     /// default, links all limbs into one chain through the spawn centre (the paper's fixed
@@ -302,7 +304,7 @@ pub struct EpisodeConfig {
     /// episode (no reward, no length, no observation). Default 0 (no draw, no steps: streams
     /// are those of a config without it). Valid: 0..=5000, and only with `chain_length` 0
     /// (the scripted law raises one chain). A reverse-curriculum lever of the calibration
-    /// study.
+    /// study, run like `start_as_chain` by the training crate's start curriculum.
     pub start_raise_steps: usize,
 }
 

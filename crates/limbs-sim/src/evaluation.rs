@@ -3,10 +3,12 @@
 //! unroll for every kind of controller — a trained agent, the scripted PD law, random
 //! actions — used by `limbs eval`, the trainer's periodic evaluation and the suite.
 
+use std::sync::Arc;
+
 use serde::Serialize;
 
 use crate::controllers::{check_limb_count, Controller};
-use crate::{EnvConfig, LimbAction, SimResult, VecEnv};
+use crate::{EnvConfig, EpisodeStart, LimbAction, PaperStart, SimResult, VecEnv};
 
 /// What an evaluation runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -108,16 +110,45 @@ impl EvalResult {
 /// [`crate::vec_env::env_seed`]`(spec.seed, k)`, on one thread. What [`evaluate`] steps
 /// (and what a check of the test protocol's first frames reads).
 pub fn start_episodes(env_cfg: &EnvConfig, spec: EvalSpec) -> SimResult<VecEnv> {
+    start_episodes_from(
+        env_cfg,
+        &(Arc::new(PaperStart) as Arc<dyn EpisodeStart>),
+        spec,
+    )
+}
+
+/// [`start_episodes`] whose episodes begin as `start` says.
+pub fn start_episodes_from(
+    env_cfg: &EnvConfig,
+    start: &Arc<dyn EpisodeStart>,
+    spec: EvalSpec,
+) -> SimResult<VecEnv> {
     spec.validate()?;
     let mut cfg = env_cfg.clone();
     cfg.episode.max_steps = spec.steps;
-    VecEnv::new(cfg, spec.episodes, spec.seed, 1)
+    VecEnv::with_start(cfg, spec.episodes, spec.seed, 1, Arc::clone(start))
 }
 
-/// Runs `spec.episodes` episodes of `spec.steps` steps of `env_cfg` with `controller`.
+/// Runs `spec.episodes` episodes of `spec.steps` steps of `env_cfg` with `controller`,
+/// starting as the paper does ([`PaperStart`]).
 pub fn evaluate(
     controller: &mut dyn Controller,
     env_cfg: &EnvConfig,
+    spec: EvalSpec,
+) -> SimResult<EvalResult> {
+    evaluate_from(
+        controller,
+        env_cfg,
+        &(Arc::new(PaperStart) as Arc<dyn EpisodeStart>),
+        spec,
+    )
+}
+
+/// [`evaluate`] whose episodes begin as `start` says (a start curriculum).
+pub fn evaluate_from(
+    controller: &mut dyn Controller,
+    env_cfg: &EnvConfig,
+    start: &Arc<dyn EpisodeStart>,
     spec: EvalSpec,
 ) -> SimResult<EvalResult> {
     let EvalSpec {
@@ -128,7 +159,7 @@ pub fn evaluate(
     let n = env_cfg.episode.num_limbs;
     check_limb_count(controller, n)?;
     // Checks the spec before any arena is built.
-    let mut envs = start_episodes(env_cfg, spec)?;
+    let mut envs = start_episodes_from(env_cfg, start, spec)?;
     controller.reset(seed);
     let mut actions = vec![LimbAction::default(); episodes * n];
     let mut result = EvalResult {

@@ -53,7 +53,7 @@ pub use config::{
     WaterConfig, WindConfig, WorldConfig,
 };
 pub use controllers::Controller;
-pub use env::{Env, EpisodeStats, LimbAction, RngState, StepOutcome};
+pub use env::{Env, EpisodeStart, EpisodeStats, LimbAction, PaperStart, RngState, StepOutcome};
 pub use error::{SimError, SimResult};
 pub use evaluation::{evaluate, EvalResult, EvalSpec, EvalSummary};
 pub use forest::Forest;

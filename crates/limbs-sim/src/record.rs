@@ -191,10 +191,12 @@ impl Recorder {
 /// Records one episode of `env_cfg` (arena seed `seed`) acted by `controller` for at most
 /// `steps` steps (the episode's time limit is raised to `steps` where it is lower); `policy`
 /// labels the recording; `steps` is at most [`MAX_FRAMES`]` - 1`. The controller's stream starts from [`Controller::reset`]`(seed)`,
-/// as in an evaluation.
+/// as in an evaluation. The episode begins as `start` says ([`crate::PaperStart`]: as the
+/// paper's do).
 pub fn record_episode(
     controller: &mut dyn Controller,
     mut env_cfg: EnvConfig,
+    start: std::sync::Arc<dyn crate::EpisodeStart>,
     seed: u64,
     steps: usize,
     scenario: &str,
@@ -212,7 +214,7 @@ pub fn record_episode(
         ));
     }
     env_cfg.episode.max_steps = env_cfg.episode.max_steps.max(steps);
-    let mut env = Env::new(env_cfg, seed)?;
+    let mut env = Env::with_start(env_cfg, seed, start)?;
     controller.reset(seed);
     let mut rec = Recorder::new(&env, scenario, policy, seed);
     let mut actions = vec![LimbAction::default(); env.num_limbs()];

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::config::EnvConfig;
-use crate::env::{Env, EpisodeStats, LimbAction, StepOutcome};
+use crate::env::{Env, EpisodeStart, EpisodeStats, LimbAction, PaperStart, StepOutcome};
 use crate::error::{SimError, SimResult};
 use crate::forest::Forest;
 use crate::graph::AssemblyGraph;
@@ -183,6 +183,18 @@ impl VecEnv {
     /// `threads − 1` helper threads, so that a step hands work over once instead of
     /// waking a pool and then the caller.
     pub fn new(cfg: EnvConfig, num_envs: usize, seed: u64, threads: usize) -> SimResult<Self> {
+        Self::with_start(cfg, num_envs, seed, threads, Arc::new(PaperStart))
+    }
+
+    /// [`VecEnv::new`] whose arenas begin every episode as `start` says (a start curriculum;
+    /// [`Env::with_start`]).
+    pub fn with_start(
+        cfg: EnvConfig,
+        num_envs: usize,
+        seed: u64,
+        threads: usize,
+        start: Arc<dyn EpisodeStart>,
+    ) -> SimResult<Self> {
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(SimError::invalid(
                 "num_envs",
@@ -198,7 +210,7 @@ impl VecEnv {
             ));
         }
         let envs = (0..num_envs)
-            .map(|k| Env::new(cfg.clone(), env_seed(seed, k)))
+            .map(|k| Env::with_start(cfg.clone(), env_seed(seed, k), Arc::clone(&start)))
             .collect::<SimResult<Vec<_>>>()?;
         let pool = match threads {
             1 => None,

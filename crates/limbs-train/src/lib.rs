@@ -10,6 +10,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod curriculum;
 pub mod gae;
 pub mod loss;
 pub mod metrics;

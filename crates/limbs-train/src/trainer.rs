@@ -20,12 +20,14 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use limbs_policy::{ActionMode, Agent, FlatPolicy, RunningMeanStd};
-use limbs_sim::{evaluate, EvalSpec, VecEnv, OBS_DIM};
+use limbs_sim::evaluation::evaluate_from;
+use limbs_sim::{EvalSpec, VecEnv, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::config::TrainConfig;
+use crate::curriculum;
 use crate::metrics::{ArenaMeans, EpisodeMeans, EvalRow, Log, UpdateRow};
 use crate::optim::RmsProp;
 use crate::reward_scale::RewardScaler;
@@ -424,11 +426,12 @@ impl Run {
         write_command(&dir, opts, resumed, update)?;
         // Streams derived from (seed, update) so that a resumed run is reproducible too.
         let stream_seed = cfg.seed.wrapping_mul(1_000_003).wrapping_add(update as u64);
-        let envs = VecEnv::new(
+        let envs = VecEnv::with_start(
             env_cfg.clone(),
             cfg.env.num_envs,
             stream_seed,
             cfg.env.threads,
+            curriculum::start_for(&env_cfg),
         )?
         .with_linger(ROLLOUT_LINGER);
         let mut optim = RmsProp::new(&cfg.ppo, &policy.layout);
@@ -609,7 +612,8 @@ impl Run {
             steps: self.cfg.eval.steps,
             seed: eval_seed(&self.cfg),
         };
-        let r = evaluate(&mut agent, &self.eval_cfg, spec)?;
+        let start = curriculum::start_for(&self.eval_cfg);
+        let r = evaluate_from(&mut agent, &self.eval_cfg, &start, spec)?;
         if r.unstable > 0 {
             eprintln!(
                 "warning: {} of {} evaluation episodes at step {} ended unstable (the guard rails fired)",

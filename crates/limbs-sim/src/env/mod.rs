@@ -28,11 +28,13 @@ mod rewards;
 mod rng_state;
 mod sensors;
 mod spawning;
-mod upright;
+mod start;
 
 use rewards::AssemblySnapshot;
 pub use rng_state::RngState;
-pub use upright::UprightController;
+pub use start::{EpisodeStart, PaperStart};
+
+use std::sync::Arc;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -132,12 +134,21 @@ pub struct Env {
     physics_time: std::time::Duration,
     /// Assembly membership frozen at the start of a step, for its reward.
     snapshot: AssemblySnapshot,
+    /// How each episode begins.
+    start: Arc<dyn EpisodeStart>,
 }
 
 impl Env {
-    /// Validates `cfg` and starts the first episode from `seed`.
+    /// Validates `cfg` and starts the first episode from `seed`, as the paper starts them
+    /// ([`PaperStart`]).
     pub fn new(cfg: EnvConfig, seed: u64) -> SimResult<Self> {
+        Self::with_start(cfg, seed, Arc::new(PaperStart))
+    }
+
+    /// [`Env::new`] whose episodes begin as `start` says (a start curriculum).
+    pub fn with_start(cfg: EnvConfig, seed: u64, start: Arc<dyn EpisodeStart>) -> SimResult<Self> {
         cfg.validate()?;
+        start.check(&cfg)?;
         let n = cfg.episode.num_limbs;
         let mut env = Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -160,6 +171,7 @@ impl Env {
             done: false,
             physics_time: std::time::Duration::ZERO,
             snapshot: AssemblySnapshot::new(n),
+            start,
             cfg,
         };
         env.reset(None);
@@ -187,10 +199,7 @@ impl Env {
         self.colliders.clear();
         let as_chain = match self.cfg.episode.morphology {
             Morphology::Chain => true,
-            Morphology::Dynamic => {
-                let p = self.cfg.episode.start_as_chain;
-                p > 0.0 && self.rng.random::<f32>() < p
-            }
+            Morphology::Dynamic => self.start.spawn_as_chain(&self.cfg, &mut self.rng),
         };
         let placements = self.spawn_placements(as_chain);
         for (i, (p, q)) in placements.into_iter().enumerate() {
@@ -217,12 +226,7 @@ impl Env {
         }
         self.read_states();
         self.update_touches();
-        if as_chain && self.cfg.episode.start_raise_steps > 0 {
-            let k = self
-                .rng
-                .random_range(0..=self.cfg.episode.start_raise_steps);
-            self.raise_before_start(k);
-        }
+        Arc::clone(&self.start).before_episode(self, as_chain);
         self.stats = EpisodeStats::default();
         self.done = false;
         self.rewards.iter_mut().for_each(|r| *r = 0.0);
@@ -230,23 +234,22 @@ impl Env {
         self.update_assembly_stats();
     }
 
-    /// Runs `steps` control steps of the scripted raise ([`UprightController`]) on the chain
-    /// just spawned, before the episode begins (`episode.start_raise_steps`), however short
-    /// `episode.max_steps` is; stops early if the guard rails fire. The caller then clears
-    /// the episode's stats and rewards.
-    fn raise_before_start(&mut self, steps: usize) {
-        let controller = UprightController::default();
-        let mut actions = vec![LimbAction::default(); self.bodies.len()];
-        for _ in 0..steps {
-            controller.act_on(self.limb_states(), self.cfg.limb.max_torque, &mut actions);
-            // Not the episode's steps: they never count towards `episode.max_steps`.
-            self.stats.length = 0;
-            self.done = false;
-            match self.step(&actions) {
-                Ok(out) if !out.unstable => {}
-                _ => break,
-            }
-        }
+    /// A control step before the episode begins, for an [`EpisodeStart`]: the arena steps
+    /// as [`Env::step`] does, but the step never counts towards `episode.max_steps` and never
+    /// ends the episode (the outcome still says whether the guard rails fired).
+    pub fn step_before_episode(&mut self, actions: &[LimbAction]) -> SimResult<StepOutcome> {
+        self.stats.length = 0;
+        self.done = false;
+        let out = self.step(actions);
+        self.stats.length = 0;
+        self.done = false;
+        out
+    }
+
+    /// The arena's random stream, for an [`EpisodeStart`] to draw its choices from (so that
+    /// they replay with the episode).
+    pub fn stream(&mut self) -> &mut ChaCha8Rng {
+        &mut self.rng
     }
 
     /// The state of the random stream when the current episode began: with the actions taken

@@ -4,8 +4,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-pub use crate::env::UprightController;
+mod upright;
+
 use crate::env::{Env, LimbAction};
+pub use upright::UprightController;
 
 /// A policy that picks every limb's action from the environment's state: a hand-written
 /// controller here, or a trained agent (`limbs_policy::Agent`). [`crate::evaluation`] and

@@ -1,8 +1,8 @@
 //! The scripted raise: a PD law that stands a chain of limbs up from its free end. The
 //! stand-up ceiling among the hand-written controllers (`crate::controllers`), and the start
-//! stage of `episode.start_raise_steps`.
+//! stage of the training start curriculum `episode.start_raise_steps` (`limbs_train::curriculum`).
 
-use super::LimbAction;
+use crate::env::LimbAction;
 use crate::limb::{cross, LimbState};
 
 /// A PD law on each limb's orientation that turns its axis (child end to parent end)
