@@ -4,8 +4,9 @@ Independent of the Rust code: it reads the file with the standard library and Nu
 evaluates each limb's network one limb at a time in plain Python, so that it serves as a
 readable specification and as a check of the Rust agent (``tests/test_model.py`` holds the
 two to 1e-5). Every kind is here: ``dgn`` (messages from the leaves to the root),
-``dgn-nomsg``, ``dgn-topdown`` (from the root to the leaves), ``dgn-both`` and
-``monolithic``.
+``dgn-nomsg``, ``dgn-topdown`` (from the root to the leaves), ``dgn-both``,
+``monolithic``, and the transformers over each assembly's limbs, ``attn`` and ``attn-graph``
+(:func:`_attention`).
 
 Layers are ``x @ W + b`` with ``W`` of shape ``(fan_in, fan_out)``, ReLU between layers and
 none after the last. A limb's output row is ``[torque mean x3, link logit, unlink logit,
@@ -81,6 +82,84 @@ def _depths(parents):
     return depth
 
 
+#: Relations of a pair of limbs for ``attn-graph``'s attention bias (``limbs_policy::RELATIONS``).
+RELATIONS = 9
+
+
+def _relation(i, j, parents, depth):
+    """The relation of key ``j`` to query ``i`` in their assembly tree: 0 the same limb, 1
+    ``j`` is ``i``'s parent, 2 ``j`` is ``i``'s child, ``1 + d`` for tree distance ``d`` up to
+    7, ``RELATIONS - 1`` farther."""
+    if i == j:
+        return 0
+    if parents[i] == j:
+        return 1
+    if parents[j] == i:
+        return 2
+    a, b, d = i, j, 0
+    while depth[a] > depth[b]:
+        a, d = parents[a], d + 1
+    while depth[b] > depth[a]:
+        b, d = parents[b], d + 1
+    while a != b:
+        a, b, d = parents[a], parents[b], d + 2
+    return min(1 + d, RELATIONS - 1)
+
+
+def _norm(x, gain, bias):
+    mean = x.mean(axis=1, keepdims=True)
+    var = ((x - mean) ** 2).mean(axis=1, keepdims=True)
+    return (x - mean) / np.sqrt(var + 1e-5) * gain + bias
+
+
+def _attention(t, x, parents, heads, scale):
+    """The transformer of ``attn`` / ``attn-graph`` on one arena's limbs (float64): tokens
+    ``relu(x @ We + be)``; per block ``x += attend(norm1(x)) @ Wo + bo`` (each limb attends
+    to the limbs of its own assembly, ``heads`` heads, scaled dot products, plus
+    ``relation_bias[h, relation]`` for ``attn-graph``) and ``x += relu(norm2(x) @ W1 + b1) @ W2
+    + b2``; then the final norm. ``scale[0]`` grows to the largest sum of absolute terms of
+    any product."""
+    f = lambda name: t[name].astype(np.float64)  # noqa: E731
+
+    def linear(name, inp):
+        w, b = f(name + ".weight"), f(name + ".bias")
+        scale[0] = max(scale[0], float((np.abs(inp) @ np.abs(w) + np.abs(b)).max()))
+        return inp @ w + b
+
+    n = len(parents)
+    depth = _depths(parents)
+    root = []
+    for i in range(n):
+        k = i
+        while parents[k] >= 0:
+            k = parents[k]
+        root.append(k)
+    h = np.maximum(linear("policy.attn.embed", np.asarray(x, dtype=np.float64)), 0.0)
+    b = 0
+    while f"policy.attn.blocks.{b}.query.weight" in t:
+        pre = f"policy.attn.blocks.{b}."
+        a = _norm(h, f(pre + "norm1.gain"), f(pre + "norm1.bias"))
+        q, k, v = linear(pre + "query", a), linear(pre + "key", a), linear(pre + "value", a)
+        dh = q.shape[1] // heads
+        rel = t.get(pre + "relation_bias")
+        o = np.zeros_like(q)
+        for i in range(n):
+            keys = [j for j in range(n) if root[j] == root[i]]
+            for hh in range(heads):
+                cols = slice(hh * dh, (hh + 1) * dh)
+                s = np.array([q[i, cols] @ k[j, cols] for j in keys]) / np.sqrt(dh)
+                if rel is not None:
+                    s += np.array([float(rel[hh, _relation(i, j, parents, depth)]) for j in keys])
+                p = np.exp(s - s.max())
+                p /= p.sum()
+                o[i, cols] = p @ v[keys, cols]
+        h = h + linear(pre + "out", o)
+        c = _norm(h, f(pre + "norm2.gain"), f(pre + "norm2.bias"))
+        h = h + linear(pre + "ff2", np.maximum(linear(pre + "ff1", c), 0.0))
+        b += 1
+    return _norm(h, f("policy.attn.norm.gain"), f("policy.attn.norm.bias"))
+
+
 class ReferencePolicy:
     """A checkpoint's policy and observation normaliser.
 
@@ -98,6 +177,8 @@ class ReferencePolicy:
         else:
             self.kind = config["policy"]["kind"]
         self.message_dim = config["policy"]["message_dim"]
+        self.heads = config["policy"].get("heads", 2)
+        self.tensors = tensors
         self.main = _layers(tensors, "policy.main")
         self.up = _layers(tensors, "policy.up")
         self.log_std = tensors["policy.log_std"]
@@ -129,6 +210,11 @@ class ReferencePolicy:
         n, m = len(parents), self.message_dim
         out = np.zeros((n, OUT_DIM), dtype=np.float64)
         scale = np.zeros(n)
+        if self.kind in ("attn", "attn-graph"):
+            s = [0.0]
+            tokens = _attention(self.tensors, x, parents, self.heads, s)
+            y = _mlp(self.main, tokens, s)
+            return y, np.full(n, s[0])
         if self.kind == "monolithic":
             s = [0.0]
             y = _mlp(self.main, x.reshape(1, -1), s).reshape(n, OUT_DIM)

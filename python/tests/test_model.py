@@ -70,7 +70,7 @@ def test_shipped_models_match_the_numpy_reference(root, method):
     check_against_reference(root / "models/standup" / method / "seed0")
 
 
-@pytest.mark.parametrize("method", ["dgn-topdown", "dgn-both"])
+@pytest.mark.parametrize("method", ["dgn-topdown", "dgn-both", "attn", "attn-graph"])
 def test_fresh_models_of_the_other_kinds_match_the_numpy_reference(limbs_bin, root, tmp_path, method):
     subprocess.run(
         [limbs_bin, "train", "--config", str(root / "configs/standup" / f"{method}.toml"),

@@ -60,6 +60,12 @@ pub struct SuiteArgs {
     /// used before the tasks' limbs were calibrated, listed in docs/environment.md.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     overrides: Vec<String>,
+    /// Evaluate only the control across topology changes: every self-assembling model on its
+    /// training scenario's test episodes, the reward and the value error in the 10 steps after
+    /// each link and each unlink against the steps after no change, written to
+    /// topology-changes.{md,csv} (the tables are not rewritten).
+    #[arg(long, conflicts_with_all = ["plan", "only", "cells_out", "from_cells"])]
+    topology: bool,
 }
 
 /// `--weights`: which file of each run folder the suite evaluates.
@@ -94,6 +100,18 @@ impl From<&SuiteArgs> for SuiteSpec {
 /// Runs `limbs suite`.
 pub fn run(args: &SuiteArgs) -> Result<()> {
     let spec = SuiteSpec::from(args);
+    if args.topology {
+        spec.validate()?;
+        let window = suite::TOPOLOGY_WINDOW;
+        let rows = suite::topology_changes(&spec, window)?;
+        suite::write_topology(&rows, &spec, window)?;
+        println!(
+            "wrote {}/topology-changes.{{md,csv}} ({} models)",
+            spec.out,
+            rows.len()
+        );
+        return Ok(());
+    }
     let plan = suite::SuitePlan::new(&spec)?;
     if args.plan {
         let skipped: Vec<serde_json::Value> = plan

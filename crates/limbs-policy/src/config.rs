@@ -37,6 +37,16 @@ pub enum PolicyKind {
     /// One network over the concatenated observations of all N limbs, emitting all N rows.
     #[serde(rename = "monolithic")]
     Monolithic,
+    /// A transformer over the limbs of each assembly: self-attention restricted to limbs of
+    /// the same assembly, no positional encoding (permutation-equivariant, as AMORPHEUS),
+    /// per-limb action and value heads. A lone limb is an assembly of one.
+    #[serde(rename = "attn")]
+    Attention,
+    /// [`PolicyKind::Attention`] with the assembly tree in the attention: a learned bias
+    /// per head by the pair's relation (self, parent, child, tree distance 2..=7, farther),
+    /// as SWAT and Body Transformer bring structure back.
+    #[serde(rename = "attn-graph")]
+    AttentionGraph,
 }
 
 impl PolicyKind {
@@ -48,7 +58,14 @@ impl PolicyKind {
             PolicyKind::DgnTopDown => "dgn-topdown",
             PolicyKind::DgnBoth => "dgn-both",
             PolicyKind::Monolithic => "monolithic",
+            PolicyKind::Attention => "attn",
+            PolicyKind::AttentionGraph => "attn-graph",
         }
+    }
+
+    /// Whether this kind is a transformer over each assembly's limbs (`attn`, `attn-graph`).
+    pub fn is_attention(self) -> bool {
+        matches!(self, PolicyKind::Attention | PolicyKind::AttentionGraph)
     }
 }
 
@@ -62,10 +79,16 @@ pub struct PolicyConfig {
     /// clears it; it is never written.
     #[serde(rename = "kind", skip_serializing)]
     pub legacy_kind: Option<PolicyKind>,
-    /// Width of the hidden layers. Default 64.
+    /// Width of the hidden layers (of an attention kind: the width of every limb's token).
+    /// Default 64.
     pub hidden: usize,
-    /// Fully connected layers (the paper: 4). Default 4.
+    /// Fully connected layers (the paper: 4; at least 2); of an attention kind, transformer
+    /// blocks (at least 1). Default 4.
     pub layers: usize,
+    /// Attention heads of an attention kind (`hidden` divides into them; ignored by the
+    /// others). Default 2.
+    #[serde(skip_serializing_if = "is_default_heads")]
+    pub heads: usize,
     /// Message length (the paper: 32). Default 32.
     pub message_dim: usize,
     /// Initial log standard deviation of the torque Gaussian. Default −0.5.
@@ -82,12 +105,17 @@ impl Default for PolicyConfig {
             legacy_kind: None,
             hidden: 64,
             layers: 4,
+            heads: 2,
             message_dim: 32,
             init_log_std: -0.5,
             init_link_logit: 0.0,
             init_unlink_logit: -3.0,
         }
     }
+}
+
+fn is_default_heads(h: &usize) -> bool {
+    *h == PolicyConfig::default().heads
 }
 
 impl PolicyConfig {
@@ -103,8 +131,19 @@ impl PolicyConfig {
         if !(1..=4096).contains(&self.hidden) {
             return bad("policy.hidden", self.hidden.to_string(), "1..=4096");
         }
-        if !(2..=16).contains(&self.layers) {
-            return bad("policy.layers", self.layers.to_string(), "2..=16");
+        if !(1..=16).contains(&self.layers) {
+            return bad(
+                "policy.layers",
+                self.layers.to_string(),
+                "1..=16 (at least 2 for a fully connected network)",
+            );
+        }
+        if !(1..=16).contains(&self.heads) || !self.hidden.is_multiple_of(self.heads) {
+            return bad(
+                "policy.heads",
+                self.heads.to_string(),
+                &format!("1..=16, dividing policy.hidden ({})", self.hidden),
+            );
         }
         if !(1..=1024).contains(&self.message_dim) {
             return bad(

@@ -51,11 +51,15 @@ pub enum Method {
     MonolithicFixed,
     /// DGN on a fixed chain (the appendix's "modular policy, static morphology").
     DgnStatic,
+    /// A transformer over each assembly's limbs (no positional encoding), self-assembling.
+    Attention,
+    /// The transformer with the assembly tree as attention biases, self-assembling.
+    AttentionGraph,
 }
 
 impl Method {
     /// Every method, in the column order of the tables.
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 9] = [
         Method::Dgn,
         Method::DgnNoMsg,
         Method::DgnTopDown,
@@ -63,6 +67,8 @@ impl Method {
         Method::MonolithicDynamic,
         Method::MonolithicFixed,
         Method::DgnStatic,
+        Method::Attention,
+        Method::AttentionGraph,
     ];
 
     /// This method's row of [`METHODS`].
@@ -176,7 +182,7 @@ pub struct MethodSpec {
 }
 
 /// Every method, in the column order of the tables (the order of [`Method`]'s variants).
-pub static METHODS: [MethodSpec; 7] = [
+pub static METHODS: [MethodSpec; 9] = [
     MethodSpec {
         method: Method::Dgn,
         name: "dgn",
@@ -232,6 +238,22 @@ pub static METHODS: [MethodSpec; 7] = [
         body: Body::FixedChain,
         colour: [148, 103, 189],
         summary: "modular DGN policy on the static morphology (a straight chain of the limbs)",
+    },
+    MethodSpec {
+        method: Method::Attention,
+        name: "attn",
+        kind: PolicyKind::Attention,
+        body: Body::Dynamic,
+        colour: [23, 190, 207],
+        summary: "a transformer over the limbs of each assembly, no positional encoding (as AMORPHEUS), self-assembling",
+    },
+    MethodSpec {
+        method: Method::AttentionGraph,
+        name: "attn-graph",
+        kind: PolicyKind::AttentionGraph,
+        body: Body::Dynamic,
+        colour: [188, 189, 34],
+        summary: "the transformer with learned attention biases by relation in the assembly tree (as SWAT, Body Transformer), self-assembling",
     },
 ];
 

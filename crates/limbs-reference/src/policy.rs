@@ -10,10 +10,10 @@ use burn::tensor::activation::relu;
 use burn::tensor::IndexingUpdateOp;
 use limbs_policy::checkpoint::NamedTensor;
 use limbs_policy::config::OUT_DIM;
-use limbs_policy::fused::{Layout, NetLayout};
+use limbs_policy::fused::{LayerSpan, Layout, NetLayout, NormSpan, RELATIONS};
 use limbs_policy::{FlatPolicy, PolicyConfig, PolicyError, PolicyKind};
 
-use crate::plan::DevicePlan;
+use crate::plan::{Assemblies, DevicePlan};
 
 /// A stack of fully connected layers with ReLU between them (none after the last).
 #[derive(Module, Debug)]
@@ -36,6 +36,115 @@ impl Mlp {
     }
 }
 
+/// Builds modules from a flat parameter vector, numbering their parameter ids in the order
+/// they are made.
+struct Builder<'a> {
+    next_id: u64,
+    values: &'a [f32],
+    device: &'a Device,
+}
+
+impl Builder<'_> {
+    fn id(&mut self) -> burn::module::ParamId {
+        self.next_id += 1;
+        burn::module::ParamId::from(self.next_id)
+    }
+
+    fn vector(&mut self, offset: usize, len: usize) -> Param<Tensor<1>> {
+        let data = TensorData::new(self.values[offset..offset + len].to_vec(), [len]);
+        let mut p = Param::from_tensor(Tensor::<1>::from_data(data, self.device));
+        p.id = self.id();
+        p
+    }
+
+    fn matrix(&mut self, offset: usize, rows: usize, cols: usize) -> Param<Tensor<2>> {
+        let data = TensorData::new(
+            self.values[offset..offset + rows * cols].to_vec(),
+            [rows, cols],
+        );
+        let mut p = Param::from_tensor(Tensor::<2>::from_data(data, self.device));
+        p.id = self.id();
+        p
+    }
+
+    fn linear(&mut self, s: &LayerSpan) -> Linear {
+        let weight = self.matrix(s.weight, s.fan_in, s.fan_out);
+        Linear {
+            weight,
+            bias: Some(self.vector(s.bias, s.fan_out)),
+        }
+    }
+
+    fn mlp(&mut self, net: &NetLayout) -> Mlp {
+        Mlp {
+            layers: net.layers.iter().map(|s| self.linear(s)).collect(),
+        }
+    }
+
+    fn norm(&mut self, n: &NormSpan, width: usize) -> Norm {
+        let gain = self.vector(n.gain, width);
+        Norm {
+            gain,
+            bias: self.vector(n.bias, width),
+        }
+    }
+}
+
+/// A layer norm's gains and biases.
+#[derive(Module, Debug)]
+pub struct Norm {
+    /// Gains.
+    pub gain: Param<Tensor<1>>,
+    /// Biases.
+    pub bias: Param<Tensor<1>>,
+}
+
+impl Norm {
+    /// `(x − μ)/√(σ² + ε) · gain + bias` over each row of `x`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let [_, w] = x.dims();
+        let mean = x.clone().mean_dim(1);
+        let centred = x - mean;
+        let var = centred.clone().powf_scalar(2.0).mean_dim(1);
+        let xhat = centred / (var + 1e-5).sqrt();
+        xhat * self.gain.val().reshape([1, w]) + self.bias.val().reshape([1, w])
+    }
+}
+
+/// One pre-norm transformer block.
+#[derive(Module, Debug)]
+pub struct Block {
+    /// Norm before the attention.
+    pub norm1: Norm,
+    /// Query projection.
+    pub query: Linear,
+    /// Key projection.
+    pub key: Linear,
+    /// Value projection.
+    pub value: Linear,
+    /// Output projection.
+    pub out: Linear,
+    /// Norm before the feed-forward layers.
+    pub norm2: Norm,
+    /// First feed-forward layer.
+    pub ff1: Linear,
+    /// Second feed-forward layer.
+    pub ff2: Linear,
+    /// `attn-graph`: attention biases, `[heads, relations]`.
+    pub relation_bias: Option<Param<Tensor<2>>>,
+}
+
+/// The transformer of an attention kind, before its head.
+#[derive(Module, Debug)]
+pub struct Transformer {
+    /// Observation to token.
+    pub embed: Linear,
+    /// The blocks.
+    pub blocks: Vec<Block>,
+    /// The final norm.
+    pub norm: Norm,
+}
+
 /// The policy module: networks plus the state-independent torque log-std.
 #[derive(Module, Debug)]
 pub struct Policy {
@@ -43,6 +152,8 @@ pub struct Policy {
     pub main: Mlp,
     /// The bottom-up message network of `dgn-both`.
     pub up: Option<Mlp>,
+    /// The transformer of an attention kind (its head is `main`).
+    pub attention: Option<Transformer>,
     /// Log standard deviation of the torque Gaussian, per torque axis.
     pub log_std: Param<Tensor<1>>,
     #[module(skip)]
@@ -70,41 +181,37 @@ impl Policy {
     /// that two modules of the same layout name their parameters alike.
     pub fn from_flat(flat: &FlatPolicy, device: &Device) -> Self {
         let l = &flat.layout;
-        let mut next_id = 0u64;
-        let mut param = |range: std::ops::Range<usize>, shape: Vec<usize>| {
-            next_id += 1;
-            let data = TensorData::new(flat.values[range].to_vec(), shape);
-            (data, burn::module::ParamId::from(next_id))
+        let mut b = Builder {
+            next_id: 0,
+            values: &flat.values,
+            device,
         };
-        let mut mlp = |net: &NetLayout| Mlp {
-            layers: net
-                .layers
+        let attention = l.attention.as_ref().map(|a| Transformer {
+            embed: b.linear(&a.embed),
+            blocks: a
+                .blocks
                 .iter()
-                .map(|s| {
-                    let (w, wid) = param(
-                        s.weight..s.weight + s.fan_in * s.fan_out,
-                        vec![s.fan_in, s.fan_out],
-                    );
-                    let (b, bid) = param(s.bias..s.bias + s.fan_out, vec![s.fan_out]);
-                    let mut weight = Param::from_tensor(Tensor::<2>::from_data(w, device));
-                    weight.id = wid;
-                    let mut bias = Param::from_tensor(Tensor::<1>::from_data(b, device));
-                    bias.id = bid;
-                    Linear {
-                        weight,
-                        bias: Some(bias),
-                    }
+                .map(|blk| Block {
+                    norm1: b.norm(&blk.norm1, a.width),
+                    query: b.linear(&blk.query),
+                    key: b.linear(&blk.key),
+                    value: b.linear(&blk.value),
+                    out: b.linear(&blk.out),
+                    norm2: b.norm(&blk.norm2, a.width),
+                    ff1: b.linear(&blk.ff1),
+                    ff2: b.linear(&blk.ff2),
+                    relation_bias: blk.relation_bias.map(|r| b.matrix(r, a.heads, RELATIONS)),
                 })
                 .collect(),
-        };
-        let up = l.up.as_ref().map(&mut mlp);
-        let main = mlp(&l.main);
-        let (ls, id) = param(l.log_std..l.log_std + 3, vec![3]);
-        let mut log_std = Param::from_tensor(Tensor::<1>::from_data(ls, device));
-        log_std.id = id;
+            norm: b.norm(&a.norm, a.width),
+        });
+        let up = l.up.as_ref().map(|net| b.mlp(net));
+        let main = b.mlp(&l.main);
+        let log_std = b.vector(l.log_std, 3);
         Self {
             main,
             up,
+            attention,
             log_std,
             layout: l.clone(),
         }
@@ -143,6 +250,36 @@ impl Policy {
                 }
             }
         };
+        let linear = |name: String, l: &Linear, out: &mut Vec<NamedTensor>| {
+            export(format!("{name}.weight"), &l.weight, out);
+            export(
+                format!("{name}.bias"),
+                l.bias.as_ref().expect("a bias"),
+                out,
+            );
+        };
+        let norm = |name: String, n: &Norm, out: &mut Vec<NamedTensor>| {
+            export(format!("{name}.gain"), &n.gain, out);
+            export(format!("{name}.bias"), &n.bias, out);
+        };
+        if let Some(t) = &self.attention {
+            linear("attn.embed".into(), &t.embed, &mut out);
+            for (b, blk) in t.blocks.iter().enumerate() {
+                let name = |part: &str| format!("attn.blocks.{b}.{part}");
+                norm(name("norm1"), &blk.norm1, &mut out);
+                linear(name("query"), &blk.query, &mut out);
+                linear(name("key"), &blk.key, &mut out);
+                linear(name("value"), &blk.value, &mut out);
+                linear(name("out"), &blk.out, &mut out);
+                norm(name("norm2"), &blk.norm2, &mut out);
+                linear(name("ff1"), &blk.ff1, &mut out);
+                linear(name("ff2"), &blk.ff2, &mut out);
+                if let Some(r) = &blk.relation_bias {
+                    export(name("relation_bias"), r, &mut out);
+                }
+            }
+            norm("attn.norm".into(), &t.norm, &mut out);
+        }
         mlp("main", &self.main, &mut out);
         if let Some(up) = &self.up {
             mlp("up", up, &mut out);
@@ -181,6 +318,18 @@ impl Policy {
         let m = self.layout.message_dim;
         let rows = plan.num_rows;
         match self.layout.kind {
+            PolicyKind::Attention | PolicyKind::AttentionGraph => {
+                let t = self
+                    .attention
+                    .as_ref()
+                    .expect("an attention kind's transformer");
+                let groups = plan
+                    .assemblies
+                    .as_ref()
+                    .expect("an attention kind needs the plan of a Forest (its assemblies)");
+                let heads = self.layout.attention.as_ref().expect("layout").heads;
+                self.main.forward(t.forward(obs, groups, heads))
+            }
             PolicyKind::Monolithic => {
                 let n = self.layout.num_limbs;
                 let x = obs.reshape([rows / n, n * self.layout.obs_dim]);
@@ -273,6 +422,46 @@ impl Policy {
                 restore_order(outs, plan)
             }
         }
+    }
+}
+
+impl Transformer {
+    /// The tokens of `obs` (`[rows, obs_dim]`) after the blocks and the final norm, each
+    /// token attending to the tokens of its own assembly (`groups`), in row order.
+    pub fn forward(&self, obs: Tensor<2>, groups: &Assemblies, heads: usize) -> Tensor<2> {
+        let mut x = relu(self.embed.forward(obs));
+        let [rows, w] = x.dims();
+        let dh = w / heads;
+        let scale = 1.0 / (dh as f32).sqrt();
+        for blk in &self.blocks {
+            let a = blk.norm1.forward(x.clone());
+            let (q, k, v) = (
+                blk.query.forward(a.clone()),
+                blk.key.forward(a.clone()),
+                blk.value.forward(a),
+            );
+            let mut outs = Vec::with_capacity(heads);
+            for h in 0..heads {
+                let qh = q.clone().narrow(1, h * dh, dh);
+                let kh = k.clone().narrow(1, h * dh, dh);
+                let vh = v.clone().narrow(1, h * dh, dh);
+                let mut s = qh.matmul(kh.transpose()) * scale + groups.mask.clone();
+                if let Some(rb) = &blk.relation_bias {
+                    let bias = rb
+                        .val()
+                        .narrow(0, h, 1)
+                        .reshape([RELATIONS])
+                        .select(0, groups.relation.clone())
+                        .reshape([rows, rows]);
+                    s = s + bias;
+                }
+                outs.push(burn::tensor::activation::softmax(s, 1).matmul(vh));
+            }
+            x = x + blk.out.forward(Tensor::cat(outs, 1));
+            let c = blk.norm2.forward(x.clone());
+            x = x + blk.ff2.forward(relu(blk.ff1.forward(c)));
+        }
+        self.norm.forward(x)
     }
 }
 

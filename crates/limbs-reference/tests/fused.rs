@@ -4,7 +4,7 @@
 use burn::module::Param;
 use burn::prelude::*;
 use burn::tensor::Gradients;
-use limbs_policy::{LevelPlan, PolicyConfig, PolicyKind, Workspace};
+use limbs_policy::{PolicyConfig, PolicyKind, Workspace};
 use limbs_reference::{cpu, Mlp, Policy, ToDevice};
 use limbs_sim::Forest;
 use rand::{Rng, SeedableRng};
@@ -49,7 +49,32 @@ fn grads_of(policy: &Policy, grads: &Gradients) -> Vec<f32> {
             push(l.bias.as_ref().unwrap(), g, out);
         }
     }
+    fn linear(l: &burn::nn::Linear, g: &Gradients, out: &mut Vec<f32>) {
+        push(&l.weight, g, out);
+        push(l.bias.as_ref().unwrap(), g, out);
+    }
+    fn norm(n: &limbs_reference::policy::Norm, g: &Gradients, out: &mut Vec<f32>) {
+        push(&n.gain, g, out);
+        push(&n.bias, g, out);
+    }
     let mut out = Vec::new();
+    // The layout's order: the transformer, the action network, the message network.
+    if let Some(t) = &policy.attention {
+        linear(&t.embed, grads, &mut out);
+        for b in &t.blocks {
+            norm(&b.norm1, grads, &mut out);
+            for l in [&b.query, &b.key, &b.value, &b.out] {
+                linear(l, grads, &mut out);
+            }
+            norm(&b.norm2, grads, &mut out);
+            linear(&b.ff1, grads, &mut out);
+            linear(&b.ff2, grads, &mut out);
+            if let Some(r) = &b.relation_bias {
+                push(r, grads, &mut out);
+            }
+        }
+        norm(&t.norm, grads, &mut out);
+    }
     mlp(&policy.main, grads, &mut out);
     if let Some(up) = &policy.up {
         mlp(up, grads, &mut out);
@@ -85,7 +110,8 @@ fn check(kind: PolicyKind, seed: u64) {
     };
     let ad = cpu().autodiff();
     let policy = Policy::new(kind, &cfg, OBS, LIMBS, seed, &ad).unwrap();
-    let plan = LevelPlan::from_parents(&parents).to_device(&ad);
+    // The forest's plan: its levels and, for the attention kinds, its assemblies.
+    let plan = Forest::from_parents(&parents).unwrap().to_device(&ad);
     let x = Tensor::<2>::from_data(TensorData::new(obs.clone(), [rows, OBS]), &ad);
     let out = policy.forward(x, &plan);
     let c = Tensor::<2>::from_data(TensorData::new(cot.clone(), [rows, 6]), &ad);
@@ -115,6 +141,8 @@ fn every_kind_matches_burn_in_outputs_and_gradients() {
         PolicyKind::DgnTopDown,
         PolicyKind::DgnBoth,
         PolicyKind::Monolithic,
+        PolicyKind::Attention,
+        PolicyKind::AttentionGraph,
     ] {
         for seed in 0..3 {
             check(kind, seed);

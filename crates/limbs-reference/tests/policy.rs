@@ -70,7 +70,9 @@ fn messages_flow_from_descendants_and_not_without_messages() {
             PolicyKind::DgnNoMsg | PolicyKind::DgnTopDown => {
                 assert_eq!(root_change, 0.0, "{kind:?}: root heard its leaf")
             }
-            PolicyKind::Monolithic => unreachable!(),
+            PolicyKind::Monolithic | PolicyKind::Attention | PolicyKind::AttentionGraph => {
+                unreachable!("not among the kinds this test runs")
+            }
         }
         // Top-down: the leaf hears the root.
         let mut root_moved = obs.clone();

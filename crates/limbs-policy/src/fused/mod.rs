@@ -13,4 +13,6 @@ mod network;
 mod params;
 
 pub use network::Workspace;
-pub use params::{FlatPolicy, LayerSpan, Layout, NetLayout};
+pub use params::{
+    AttentionBlock, AttentionLayout, FlatPolicy, LayerSpan, Layout, NetLayout, NormSpan, RELATIONS,
+};

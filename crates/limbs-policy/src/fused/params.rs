@@ -41,6 +41,60 @@ impl NetLayout {
     }
 }
 
+/// A layer normalisation's parameters: `y = (x − μ)/σ · gain + bias` over a row's columns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NormSpan {
+    /// Offset of the gains (`width`).
+    pub gain: usize,
+    /// Offset of the biases (`width`).
+    pub bias: usize,
+}
+
+/// One pre-norm transformer block over the tokens of an assembly:
+/// `x += out(attend(norm1(x)))`, then `x += ff2(relu(ff1(norm2(x))))`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AttentionBlock {
+    /// The norm before the attention.
+    pub norm1: NormSpan,
+    /// Query, key and value projections (`width × width`).
+    pub query: LayerSpan,
+    /// Keys.
+    pub key: LayerSpan,
+    /// Values.
+    pub value: LayerSpan,
+    /// The heads' concatenation back to the token (`width × width`).
+    pub out: LayerSpan,
+    /// The norm before the feed-forward layers.
+    pub norm2: NormSpan,
+    /// Feed-forward, `width × width` then ReLU.
+    pub ff1: LayerSpan,
+    /// Feed-forward back to the token, `width × width`.
+    pub ff2: LayerSpan,
+    /// `attn-graph`: the offset of the `heads × RELATIONS` learned attention biases by the
+    /// pair's relation in the assembly tree.
+    pub relation_bias: Option<usize>,
+}
+
+/// The tensors of an attention kind before its output head (the head is [`Layout::main`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AttentionLayout {
+    /// Token width.
+    pub width: usize,
+    /// Heads (`width / heads` columns each).
+    pub heads: usize,
+    /// A limb's observation to its token (`obs_dim × width`, then ReLU).
+    pub embed: LayerSpan,
+    /// The blocks, in order.
+    pub blocks: Vec<AttentionBlock>,
+    /// The norm after the last block, before the head.
+    pub norm: NormSpan,
+}
+
+/// Relations a pair of limbs of one assembly may have for `attn-graph`'s bias: the same
+/// limb, the key its query's parent, the key its query's child, tree distance 2..=7, and
+/// farther.
+pub const RELATIONS: usize = 9;
+
 /// Where every tensor of a policy lies in its flat parameter vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Layout {
@@ -56,6 +110,8 @@ pub struct Layout {
     pub main: NetLayout,
     /// The bottom-up message network of `dgn-both`.
     pub up: Option<NetLayout>,
+    /// The transformer of an attention kind (its head is `main`).
+    pub attention: Option<AttentionLayout>,
     /// Offset of the 3 torque log-stds.
     pub log_std: usize,
     /// Every tensor by checkpoint name, in order, with its range and shape.
@@ -74,6 +130,13 @@ impl Layout {
         num_limbs: usize,
     ) -> Result<Self, PolicyError> {
         cfg.validate()?;
+        if !kind.is_attention() && cfg.layers < 2 {
+            return Err(PolicyError::InvalidConfig {
+                field: "policy.layers".into(),
+                value: cfg.layers.to_string(),
+                expected: format!("2..=16 for a fully connected network ({})", kind.name()),
+            });
+        }
         let unit = super::network::unit(kind);
         // A kind that does not follow the graph acts for a fixed limb count (monolithic).
         let per_step = !unit.follows_graph();
@@ -94,6 +157,79 @@ impl Layout {
             tensors.push((name, start..len, shape));
             start
         };
+        let attention = kind.is_attention().then(|| {
+            let width = cfg.hidden;
+            let mut layer = |name: String, fan_in: usize, fan_out: usize| LayerSpan {
+                weight: push(format!("{name}.weight"), vec![fan_in, fan_out]),
+                bias: push(format!("{name}.bias"), vec![fan_out]),
+                fan_in,
+                fan_out,
+            };
+            let embed = layer("attn.embed".into(), obs_dim, width);
+            let mut blocks = Vec::with_capacity(cfg.layers);
+            for b in 0..cfg.layers {
+                let name = |part: &str| format!("attn.blocks.{b}.{part}");
+                let mut norm = |part: &str| NormSpan {
+                    gain: push(name(part) + ".gain", vec![width]),
+                    bias: push(name(part) + ".bias", vec![width]),
+                };
+                let norm1 = norm("norm1");
+                let mut linear = |part: &str| {
+                    let weight = push(name(part) + ".weight", vec![width, width]);
+                    LayerSpan {
+                        weight,
+                        bias: push(name(part) + ".bias", vec![width]),
+                        fan_in: width,
+                        fan_out: width,
+                    }
+                };
+                let (query, key, value, out) = (
+                    linear("query"),
+                    linear("key"),
+                    linear("value"),
+                    linear("out"),
+                );
+                let mut norm = |part: &str| NormSpan {
+                    gain: push(name(part) + ".gain", vec![width]),
+                    bias: push(name(part) + ".bias", vec![width]),
+                };
+                let norm2 = norm("norm2");
+                let mut linear = |part: &str| {
+                    let weight = push(name(part) + ".weight", vec![width, width]);
+                    LayerSpan {
+                        weight,
+                        bias: push(name(part) + ".bias", vec![width]),
+                        fan_in: width,
+                        fan_out: width,
+                    }
+                };
+                let (ff1, ff2) = (linear("ff1"), linear("ff2"));
+                let relation_bias = (kind == PolicyKind::AttentionGraph)
+                    .then(|| push(name("relation_bias"), vec![cfg.heads, RELATIONS]));
+                blocks.push(AttentionBlock {
+                    norm1,
+                    query,
+                    key,
+                    value,
+                    out,
+                    norm2,
+                    ff1,
+                    ff2,
+                    relation_bias,
+                });
+            }
+            let norm = NormSpan {
+                gain: push("attn.norm.gain".into(), vec![width]),
+                bias: push("attn.norm.bias".into(), vec![width]),
+            };
+            AttentionLayout {
+                width,
+                heads: cfg.heads,
+                embed,
+                blocks,
+                norm,
+            }
+        });
         let mut net = |prefix: &str, dims: &[usize]| NetLayout {
             layers: dims
                 .windows(2)
@@ -116,6 +252,7 @@ impl Layout {
             num_limbs: if per_step { num_limbs } else { 0 },
             main,
             up,
+            attention,
             log_std,
             tensors,
             len,
@@ -124,6 +261,15 @@ impl Layout {
 
     /// The architecture, as a [`PolicyConfig`] (initialisation fields at their defaults).
     pub fn config(&self) -> PolicyConfig {
+        if let Some(a) = &self.attention {
+            return PolicyConfig {
+                hidden: a.width,
+                layers: a.blocks.len(),
+                heads: a.heads,
+                message_dim: self.message_dim,
+                ..PolicyConfig::default()
+            };
+        }
         PolicyConfig {
             hidden: self.main.layers[0].fan_out,
             layers: self.main.layers.len(),
@@ -190,6 +336,32 @@ fn init_net(
     }
 }
 
+/// Draws a transformer's initial values in layout order: every linear layer as
+/// [`init_layer`] does (gain 1), every norm at gain 1 and bias 0, `attn-graph`'s relation
+/// biases at 0 (plain attention at the start).
+fn init_attention(rng: &mut ChaCha8Rng, a: &AttentionLayout, values: &mut [f32]) {
+    let one = |_: usize| 1.0;
+    let norm = |n: &NormSpan, values: &mut [f32]| {
+        values[n.gain..n.gain + a.width].fill(1.0);
+        values[n.bias..n.bias + a.width].fill(0.0);
+    };
+    init_layer(rng, &a.embed, &one, None, values);
+    for b in &a.blocks {
+        norm(&b.norm1, values);
+        for l in [&b.query, &b.key, &b.value, &b.out] {
+            init_layer(rng, l, &one, None, values);
+        }
+        norm(&b.norm2, values);
+        for l in [&b.ff1, &b.ff2] {
+            init_layer(rng, l, &one, None, values);
+        }
+        if let Some(r) = b.relation_bias {
+            values[r..r + a.heads * RELATIONS].fill(0.0);
+        }
+    }
+    norm(&a.norm, values);
+}
+
 impl FlatPolicy {
     /// A freshly initialised `kind` network of size `cfg` for limbs with `obs_dim`
     /// observations (`num_limbs`: the limb count of a monolithic policy), its random draws
@@ -225,6 +397,9 @@ impl FlatPolicy {
         bias.resize(layout.main.output(), 0.0);
         if let Some(up) = &layout.up {
             init_net(&mut rng, up, 0, None, &mut values);
+        }
+        if let Some(a) = &layout.attention {
+            init_attention(&mut rng, a, &mut values);
         }
         init_net(&mut rng, &layout.main, head_cols, Some(&bias), &mut values);
         values[layout.log_std..layout.log_std + 3].fill(cfg.init_log_std);

@@ -28,6 +28,7 @@ mod figures;
 mod plan;
 mod protocol;
 mod spec;
+mod topology;
 mod write;
 
 use aggregate::*;
@@ -36,6 +37,7 @@ pub use evaluate::*;
 pub use plan::*;
 pub use protocol::*;
 pub use spec::*;
+pub use topology::*;
 pub use write::*;
 
 use std::collections::BTreeMap;

@@ -25,6 +25,7 @@ use limbs_sim::Forest;
 
 const NONE: u32 = u32::MAX;
 
+mod attention;
 mod both;
 mod dgn;
 mod monolithic;
@@ -74,6 +75,8 @@ pub(crate) fn unit(kind: PolicyKind) -> &'static dyn NetworkKind {
         PolicyKind::DgnTopDown => &topdown::TopDown,
         PolicyKind::DgnBoth => &both::BothWays,
         PolicyKind::Monolithic => &monolithic::Monolithic,
+        PolicyKind::Attention => &attention::Attention { graph: false },
+        PolicyKind::AttentionGraph => &attention::Attention { graph: true },
     }
 }
 
@@ -452,6 +455,13 @@ pub struct Workspace {
     dmsg_a: Vec<f32>,
     dmsg_b: Vec<f32>,
     out: Vec<f32>,
+    /// The batch's assembly graph in row order (for the kinds that do not follow it level
+    /// by level): each row's assembly root, parent row (−1: none) and depth.
+    tree_root: Vec<u32>,
+    tree_parent: Vec<i32>,
+    tree_depth: Vec<u32>,
+    /// The attention kinds' activations.
+    attn: attention::AttentionTape,
 }
 
 impl Workspace {
@@ -682,6 +692,12 @@ impl FlatPolicy {
                 ws.obs.extend_from_slice(obs_row(r));
             }
             assert_eq!(ws.obs.len(), rows * d, "observations: rows × obs_dim");
+            ws.tree_root.clear();
+            ws.tree_root.extend_from_slice(forest.roots());
+            ws.tree_parent.clear();
+            ws.tree_parent.extend_from_slice(forest.parents());
+            ws.tree_depth.clear();
+            ws.tree_depth.extend_from_slice(forest.depth());
             kind.forward(self, ws);
             return &ws.out;
         }
