@@ -14,15 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<12} {:>10} {:>14} {:>22}",
         "kind", "parameters", "dense MACs", "attention MACs (n limbs)"
     );
-    for kind in [
-        PolicyKind::Dgn,
-        PolicyKind::DgnNoMsg,
-        PolicyKind::DgnTopDown,
-        PolicyKind::DgnBoth,
-        PolicyKind::Monolithic,
-        PolicyKind::Attention,
-        PolicyKind::AttentionGraph,
-    ] {
+    for kind in PolicyKind::ALL {
         let cfg = if kind.is_attention() {
             PolicyConfig {
                 hidden: 64,

@@ -50,6 +50,17 @@ pub enum PolicyKind {
 }
 
 impl PolicyKind {
+    /// Every kind.
+    pub const ALL: [PolicyKind; 7] = [
+        PolicyKind::Dgn,
+        PolicyKind::DgnNoMsg,
+        PolicyKind::DgnTopDown,
+        PolicyKind::DgnBoth,
+        PolicyKind::Monolithic,
+        PolicyKind::Attention,
+        PolicyKind::AttentionGraph,
+    ];
+
     /// The config name of this kind.
     pub fn name(self) -> &'static str {
         match self {

@@ -135,15 +135,7 @@ fn check(kind: PolicyKind, seed: u64) {
 
 #[test]
 fn every_kind_matches_burn_in_outputs_and_gradients() {
-    for kind in [
-        PolicyKind::Dgn,
-        PolicyKind::DgnNoMsg,
-        PolicyKind::DgnTopDown,
-        PolicyKind::DgnBoth,
-        PolicyKind::Monolithic,
-        PolicyKind::Attention,
-        PolicyKind::AttentionGraph,
-    ] {
+    for kind in PolicyKind::ALL {
         for seed in 0..3 {
             check(kind, seed);
         }

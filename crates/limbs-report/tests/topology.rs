@@ -20,7 +20,12 @@ fn every_step_of_every_self_assembling_model_falls_in_a_window_or_after_no_chang
     let mut linked = 0;
     for r in &rows {
         let m: Method = r.method.parse().unwrap();
-        assert_eq!(m.body(), Body::Dynamic, "{}: a fixed body never changes", r.method);
+        assert_eq!(
+            m.body(),
+            Body::Dynamic,
+            "{}: a fixed body never changes",
+            r.method
+        );
         let total = spec.episodes * spec.steps;
         let after_some = total - r.steps[2];
         // The steps after an event are the union of the two windows.
@@ -29,7 +34,11 @@ fn every_step_of_every_self_assembling_model_falls_in_a_window_or_after_no_chang
         // Each event opens a window of up to TOPOLOGY_WINDOW steps.
         assert!(r.steps[0] <= r.events[0] * TOPOLOGY_WINDOW, "{r:?}");
         assert!(r.steps[1] <= r.events[1] * TOPOLOGY_WINDOW, "{r:?}");
-        assert!(r.reward.iter().chain(&r.value_error).all(|v| !v.is_infinite()));
+        assert!(r
+            .reward
+            .iter()
+            .chain(&r.value_error)
+            .all(|v| !v.is_infinite()));
         linked += r.events[0];
     }
     assert!(linked > 0, "the shipped self-assembling models link");

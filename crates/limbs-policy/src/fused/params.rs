@@ -120,6 +120,41 @@ pub struct Layout {
     pub len: usize,
 }
 
+/// The tensors of a layout as they are laid out, one after the other.
+#[derive(Default)]
+struct Tensors {
+    tensors: Vec<(String, Range<usize>, Vec<usize>)>,
+    len: usize,
+}
+
+impl Tensors {
+    /// Appends a tensor; returns its offset.
+    fn push(&mut self, name: String, shape: Vec<usize>) -> usize {
+        let start = self.len;
+        self.len += shape.iter().product::<usize>();
+        self.tensors.push((name, start..self.len, shape));
+        start
+    }
+
+    /// Appends `{name}.weight` (`fan_in × fan_out`) and `{name}.bias`.
+    fn layer(&mut self, name: &str, fan_in: usize, fan_out: usize) -> LayerSpan {
+        LayerSpan {
+            weight: self.push(format!("{name}.weight"), vec![fan_in, fan_out]),
+            bias: self.push(format!("{name}.bias"), vec![fan_out]),
+            fan_in,
+            fan_out,
+        }
+    }
+
+    /// Appends `{name}.gain` and `{name}.bias` (`width` each).
+    fn norm(&mut self, name: &str, width: usize) -> NormSpan {
+        NormSpan {
+            gain: self.push(format!("{name}.gain"), vec![width]),
+            bias: self.push(format!("{name}.bias"), vec![width]),
+        }
+    }
+}
+
 impl Layout {
     /// The layout of a `kind` network of size `cfg` for limbs with `obs_dim` observations;
     /// `num_limbs` is the fixed limb count of a monolithic policy (ignored by the DGN kinds).
@@ -138,8 +173,8 @@ impl Layout {
             });
         }
         let unit = super::network::unit(kind);
-        // A kind that does not follow the graph acts for a fixed limb count (monolithic).
-        let per_step = !unit.follows_graph();
+        // A kind that acts for a fixed limb count (monolithic).
+        let per_step = unit.fixed_limbs();
         if per_step && num_limbs == 0 {
             return Err(PolicyError::InvalidConfig {
                 field: "num_limbs".into(),
@@ -149,102 +184,46 @@ impl Layout {
         }
         let m = cfg.message_dim;
         let (main, up) = unit.widths(cfg, obs_dim, num_limbs);
-        let mut tensors = Vec::new();
-        let mut len = 0usize;
-        let mut push = |name: String, shape: Vec<usize>| {
-            let start = len;
-            len += shape.iter().product::<usize>();
-            tensors.push((name, start..len, shape));
-            start
-        };
+        let mut at = Tensors::default();
         let attention = kind.is_attention().then(|| {
             let width = cfg.hidden;
-            let mut layer = |name: String, fan_in: usize, fan_out: usize| LayerSpan {
-                weight: push(format!("{name}.weight"), vec![fan_in, fan_out]),
-                bias: push(format!("{name}.bias"), vec![fan_out]),
-                fan_in,
-                fan_out,
-            };
-            let embed = layer("attn.embed".into(), obs_dim, width);
-            let mut blocks = Vec::with_capacity(cfg.layers);
-            for b in 0..cfg.layers {
-                let name = |part: &str| format!("attn.blocks.{b}.{part}");
-                let mut norm = |part: &str| NormSpan {
-                    gain: push(name(part) + ".gain", vec![width]),
-                    bias: push(name(part) + ".bias", vec![width]),
-                };
-                let norm1 = norm("norm1");
-                let mut linear = |part: &str| {
-                    let weight = push(name(part) + ".weight", vec![width, width]);
-                    LayerSpan {
-                        weight,
-                        bias: push(name(part) + ".bias", vec![width]),
-                        fan_in: width,
-                        fan_out: width,
+            let embed = at.layer("attn.embed", obs_dim, width);
+            let blocks = (0..cfg.layers)
+                .map(|b| {
+                    let name = |part: &str| format!("attn.blocks.{b}.{part}");
+                    AttentionBlock {
+                        norm1: at.norm(&name("norm1"), width),
+                        query: at.layer(&name("query"), width, width),
+                        key: at.layer(&name("key"), width, width),
+                        value: at.layer(&name("value"), width, width),
+                        out: at.layer(&name("out"), width, width),
+                        norm2: at.norm(&name("norm2"), width),
+                        ff1: at.layer(&name("ff1"), width, width),
+                        ff2: at.layer(&name("ff2"), width, width),
+                        relation_bias: (kind == PolicyKind::AttentionGraph)
+                            .then(|| at.push(name("relation_bias"), vec![cfg.heads, RELATIONS])),
                     }
-                };
-                let (query, key, value, out) = (
-                    linear("query"),
-                    linear("key"),
-                    linear("value"),
-                    linear("out"),
-                );
-                let mut norm = |part: &str| NormSpan {
-                    gain: push(name(part) + ".gain", vec![width]),
-                    bias: push(name(part) + ".bias", vec![width]),
-                };
-                let norm2 = norm("norm2");
-                let mut linear = |part: &str| {
-                    let weight = push(name(part) + ".weight", vec![width, width]);
-                    LayerSpan {
-                        weight,
-                        bias: push(name(part) + ".bias", vec![width]),
-                        fan_in: width,
-                        fan_out: width,
-                    }
-                };
-                let (ff1, ff2) = (linear("ff1"), linear("ff2"));
-                let relation_bias = (kind == PolicyKind::AttentionGraph)
-                    .then(|| push(name("relation_bias"), vec![cfg.heads, RELATIONS]));
-                blocks.push(AttentionBlock {
-                    norm1,
-                    query,
-                    key,
-                    value,
-                    out,
-                    norm2,
-                    ff1,
-                    ff2,
-                    relation_bias,
-                });
-            }
-            let norm = NormSpan {
-                gain: push("attn.norm.gain".into(), vec![width]),
-                bias: push("attn.norm.bias".into(), vec![width]),
-            };
+                })
+                .collect();
             AttentionLayout {
                 width,
                 heads: cfg.heads,
                 embed,
                 blocks,
-                norm,
+                norm: at.norm("attn.norm", width),
             }
         });
         let mut net = |prefix: &str, dims: &[usize]| NetLayout {
             layers: dims
                 .windows(2)
                 .enumerate()
-                .map(|(k, w)| LayerSpan {
-                    weight: push(format!("{prefix}.layers.{k}.weight"), vec![w[0], w[1]]),
-                    bias: push(format!("{prefix}.layers.{k}.bias"), vec![w[1]]),
-                    fan_in: w[0],
-                    fan_out: w[1],
-                })
+                .map(|(k, w)| at.layer(&format!("{prefix}.layers.{k}"), w[0], w[1]))
                 .collect(),
         };
         let main = net("main", &main);
         let up = up.map(|dims| net("up", &dims));
-        let log_std = push("log_std".into(), vec![3]);
+        let log_std = at.push("log_std".into(), vec![3]);
+        let Tensors { tensors, len } = at;
         Ok(Self {
             kind,
             obs_dim,

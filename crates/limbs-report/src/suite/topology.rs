@@ -326,5 +326,51 @@ pub fn write_topology(rows: &[TopologyRow], args: &SuiteSpec, window: usize) -> 
     }
     let path = out.join("topology-changes.md");
     std::fs::write(&path, md).map_err(|e| io_err(&path, e))?;
+    // The figure: per task, the ratios to the steps after no change, after a link (x = 0)
+    // and after an unlink (x = 1), one line per method.
+    let mut panels = Vec::new();
+    let tasks: Vec<String> = {
+        let mut t: Vec<String> = groups.keys().map(|k| k.0.clone()).collect();
+        t.dedup();
+        t
+    };
+    for task in &tasks {
+        for (what, pick) in [
+            (
+                "reward",
+                (|r: &TopologyRow, k: usize| r.reward[k]) as fn(&TopologyRow, usize) -> f64,
+            ),
+            ("value error", |r: &TopologyRow, k: usize| r.value_error[k]),
+        ] {
+            let series = groups
+                .iter()
+                .filter(|(k, _)| &k.0 == task)
+                .map(|((_, _, method), rs)| {
+                    let mean =
+                        |k: usize| rs.iter().map(|r| pick(r, k)).sum::<f64>() / rs.len() as f64;
+                    let base = mean(STEADY);
+                    crate::figures::Series {
+                        label: method.clone(),
+                        color: crate::figures::method_color(method),
+                        dashed: false,
+                        points: [AFTER_LINK, AFTER_UNLINK]
+                            .into_iter()
+                            .filter(|&k| rs.iter().any(|r| r.reward[k].is_finite()))
+                            .map(|k| (k as f64, mean(k) / base, 0.0))
+                            .collect(),
+                    }
+                })
+                .collect();
+            panels.push(crate::figures::LinePanel {
+                title: format!("{task}: {what}"),
+                x_desc: "0: after a link, 1: after an unlink".into(),
+                y_desc: format!("{what} / after no change"),
+                series,
+            });
+        }
+    }
+    if !panels.is_empty() {
+        crate::figures::write_line_panels(&out.join("topology-changes"), &panels, (420, 360))?;
+    }
     Ok(())
 }

@@ -291,33 +291,32 @@ fn linear(p: &[f32], l: &LayerSpan, x: &[f32], rows: usize, y: &mut [f32]) {
     matmul_bias(
         MatMut::new(&mut y[..rows * l.fan_out], rows, l.fan_out),
         MatRef::new(&x[..rows * l.fan_in], rows, l.fan_in),
-        MatRef::new(
-            &p[l.weight..l.weight + l.fan_in * l.fan_out],
-            l.fan_in,
-            l.fan_out,
-        ),
+        weights(p, l),
         &p[l.bias..l.bias + l.fan_out],
     );
 }
 
-/// `y += x · W + b` over `rows` rows.
+/// `y += x · W + b` over `rows` rows (a residual branch).
 fn linear_add(p: &[f32], l: &LayerSpan, x: &[f32], rows: usize, y: &mut [f32]) {
+    let y = &mut y[..rows * l.fan_out];
     matmul(
-        MatMut::new(&mut y[..rows * l.fan_out], rows, l.fan_out),
+        MatMut::new(y, rows, l.fan_out),
         MatRef::new(&x[..rows * l.fan_in], rows, l.fan_in),
-        MatRef::new(
-            &p[l.weight..l.weight + l.fan_in * l.fan_out],
-            l.fan_in,
-            l.fan_out,
-        ),
+        weights(p, l),
         Accumulate::Add,
     );
-    let b = &p[l.bias..l.bias + l.fan_out];
-    for row in y[..rows * l.fan_out].chunks_exact_mut(l.fan_out) {
-        for (v, &c) in row.iter_mut().zip(b) {
-            *v += c;
-        }
+    for row in y.chunks_exact_mut(l.fan_out) {
+        axpy(row, 1.0, &p[l.bias..l.bias + l.fan_out]);
     }
+}
+
+/// A layer's weights, `fan_in × fan_out`.
+fn weights<'p>(p: &'p [f32], l: &LayerSpan) -> MatRef<'p> {
+    MatRef::new(
+        &p[l.weight..l.weight + l.fan_in * l.fan_out],
+        l.fan_in,
+        l.fan_out,
+    )
 }
 
 /// The backward of `y = x · W + b`: adds `xᵀ · dy` and `Σ dy` to the layer's gradients and,
@@ -598,6 +597,34 @@ fn attend_backward(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_attention_policy_acts_for_any_limb_count_and_assemblies_do_not_hear_each_other() {
+        let cfg = PolicyConfig {
+            hidden: 16,
+            layers: 1,
+            ..PolicyConfig::default()
+        };
+        for kind in [PolicyKind::Attention, PolicyKind::AttentionGraph] {
+            let p = FlatPolicy::new(kind, &cfg, 5, 6, 3).unwrap();
+            assert_eq!(p.layout.num_limbs, 0, "{kind:?} is modular");
+            // Two arenas of different shapes in one batch: a pair and a lone limb, then a
+            // chain of three.
+            let forest = Forest::from_parents(&[-1, 0, -1, -1, 3, 4]).unwrap();
+            let obs: Vec<f32> = (0..30).map(|k| (k as f32 * 0.37).sin()).collect();
+            let mut ws = Workspace::new();
+            let base = p.forward(&obs, &forest, &mut ws).to_vec();
+            // Moving the lone limb's observation changes its own output only.
+            let mut moved = obs.clone();
+            moved[2 * 5] += 1.0;
+            let after = p.forward(&moved, &forest, &mut ws).to_vec();
+            for r in 0..6 {
+                let same =
+                    base[r * OUT_DIM..(r + 1) * OUT_DIM] == after[r * OUT_DIM..(r + 1) * OUT_DIM];
+                assert_eq!(same, r != 2, "{kind:?}: row {r}");
+            }
+        }
+    }
 
     #[test]
     fn relations_follow_the_tree() {

@@ -52,9 +52,16 @@ pub(crate) trait NetworkKind: Sync {
     }
 
     /// Whether rows are evaluated along the assembly graph, in level order (every DGN
-    /// kind); `false`: in contiguous groups of `num_limbs`, one group per env step.
+    /// kind); `false`: in the batch's row order (the attention kinds, which group rows by
+    /// assembly themselves, and the monolithic one).
     fn follows_graph(&self) -> bool {
         true
+    }
+
+    /// Whether the network acts for a fixed limb count, rows in contiguous groups of
+    /// `num_limbs`, one group per env step (the monolithic kind); `false`: any limb count.
+    fn fixed_limbs(&self) -> bool {
+        false
     }
 
     /// The forward pass over `ws.obs` (gathered: in level order when the kind follows the

@@ -23,6 +23,10 @@ impl NetworkKind for Monolithic {
         false
     }
 
+    fn fixed_limbs(&self) -> bool {
+        true
+    }
+
     fn forward(&self, net: &FlatPolicy, ws: &mut Workspace) {
         let (p, l) = (&net.values, &net.layout);
         let (d, m) = (l.obs_dim, l.message_dim);
