@@ -77,6 +77,8 @@ fn topology_of(model: &Path, scenario: &str, args: &SuiteSpec, window: usize) ->
     let mut events: Vec<Vec<(bool, bool)>> = vec![Vec::with_capacity(spec.steps); e];
     let mut last_values = vec![vec![0.0f32; n]; e];
     let mut done = vec![false; e];
+    // Whether each episode ended by termination (no bootstrap) rather than at the cut.
+    let mut terminated = vec![false; e];
     for _ in 0..spec.steps {
         let before: Vec<Vec<i32>> = envs.envs().iter().map(parents_of).collect();
         agent.act_rows(envs.observations(), envs.forest(), &mut actions);
@@ -86,10 +88,8 @@ fn topology_of(model: &Path, scenario: &str, args: &SuiteSpec, window: usize) ->
             if done[k] {
                 continue;
             }
-            let ended = {
-                let o = envs.outcomes()[k];
-                o.terminated || o.truncated
-            };
+            let o = envs.outcomes()[k];
+            let ended = o.terminated || o.truncated;
             let after = if ended {
                 parents_in(&envs.final_graphs()[k])
             } else {
@@ -108,6 +108,7 @@ fn topology_of(model: &Path, scenario: &str, args: &SuiteSpec, window: usize) ->
             values[k].extend_from_slice(&step_values[k * n..(k + 1) * n]);
             if ended {
                 done[k] = true;
+                terminated[k] = o.terminated;
                 let obs = &envs.final_observations()[k * n * OBS_DIM..(k + 1) * n * OBS_DIM];
                 let mut f = Forest::new();
                 f.push_graph(&envs.final_graphs()[k]);
@@ -123,10 +124,9 @@ fn topology_of(model: &Path, scenario: &str, args: &SuiteSpec, window: usize) ->
     for k in 0..e {
         let steps = events[k].len();
         // Discounted returns per limb, bootstrapped at the cut (none after a termination).
-        let terminated = envs.outcomes()[k].terminated;
         let mut ret: Vec<f64> = (0..n)
             .map(|i| {
-                if terminated {
+                if terminated[k] {
                     0.0
                 } else {
                     last_values[k][i] as f64 * value_scale
