@@ -84,6 +84,7 @@ impl NetworkKind for Attention {
         // dx: the gradient of the residual stream, carried down the blocks.
         let mut dx = std::mem::take(&mut tape.dx);
         let mut dy = std::mem::take(&mut tape.dy);
+        let mut wt = std::mem::take(&mut tape.wt);
         dy.clear();
         dy.resize(rows * w, 0.0);
         linear_backward(
@@ -93,7 +94,7 @@ impl NetworkKind for Attention {
             &ws.main.dz[0],
             rows,
             grads,
-            Some(&mut dy),
+            Some((&mut dy, &mut wt)),
         );
         dx.clear();
         dx.resize(rows * w, 0.0);
@@ -103,19 +104,43 @@ impl NetworkKind for Attention {
             // x_out = x_mid + ff2(relu(ff1(norm2(x_mid)))).
             dy.clear();
             dy.resize(rows * w, 0.0);
-            linear_backward(p, &blk.ff2, &t.h, &dx, rows, grads, Some(&mut dy));
+            linear_backward(
+                p,
+                &blk.ff2,
+                &t.h,
+                &dx,
+                rows,
+                grads,
+                Some((&mut dy, &mut wt)),
+            );
             for (g, &h) in dy.iter_mut().zip(&t.h) {
                 *g = if h > 0.0 { *g } else { 0.0 };
             }
             let mut dn = std::mem::take(&mut tape.dn);
             dn.clear();
             dn.resize(rows * w, 0.0);
-            linear_backward(p, &blk.ff1, &t.n2.y, &dy, rows, grads, Some(&mut dn));
+            linear_backward(
+                p,
+                &blk.ff1,
+                &t.n2.y,
+                &dy,
+                rows,
+                grads,
+                Some((&mut dn, &mut wt)),
+            );
             norm_backward(p, &blk.norm2, w, &t.n2, &dn, grads, &mut dx);
             // x_mid = x_in + out(attend(norm1(x_in))).
             dy.clear();
             dy.resize(rows * w, 0.0);
-            linear_backward(p, &blk.out, &t.o, &dx, rows, grads, Some(&mut dy));
+            linear_backward(
+                p,
+                &blk.out,
+                &t.o,
+                &dx,
+                rows,
+                grads,
+                Some((&mut dy, &mut wt)),
+            );
             let rel = blk.relation_bias.map(|r| &p[r..r + a.heads * RELATIONS]);
             let d_rel = blk.relation_bias.map(|r| r..r + a.heads * RELATIONS);
             attend_backward(
@@ -130,9 +155,33 @@ impl NetworkKind for Attention {
             );
             dn.clear();
             dn.resize(rows * w, 0.0);
-            linear_backward(p, &blk.query, &t.n1.y, &t.dq, rows, grads, Some(&mut dn));
-            linear_backward(p, &blk.key, &t.n1.y, &t.dk, rows, grads, Some(&mut dn));
-            linear_backward(p, &blk.value, &t.n1.y, &t.dv, rows, grads, Some(&mut dn));
+            linear_backward(
+                p,
+                &blk.query,
+                &t.n1.y,
+                &t.dq,
+                rows,
+                grads,
+                Some((&mut dn, &mut wt)),
+            );
+            linear_backward(
+                p,
+                &blk.key,
+                &t.n1.y,
+                &t.dk,
+                rows,
+                grads,
+                Some((&mut dn, &mut wt)),
+            );
+            linear_backward(
+                p,
+                &blk.value,
+                &t.n1.y,
+                &t.dv,
+                rows,
+                grads,
+                Some((&mut dn, &mut wt)),
+            );
             norm_backward(p, &blk.norm1, w, &t.n1, &dn, grads, &mut dx);
             tape.dn = dn;
         }
@@ -143,6 +192,7 @@ impl NetworkKind for Attention {
         linear_backward(p, &a.embed, &ws.obs, &dx, rows, grads, None);
         tape.dx = dx;
         tape.dy = dy;
+        tape.wt = wt;
     }
 }
 
@@ -223,6 +273,8 @@ pub(super) struct AttentionTape {
     dx: Vec<f32>,
     dy: Vec<f32>,
     dn: Vec<f32>,
+    /// A layer's weights transposed, for its input gradient.
+    wt: Vec<f32>,
 }
 
 impl AttentionTape {
@@ -320,7 +372,7 @@ fn weights<'p>(p: &'p [f32], l: &LayerSpan) -> MatRef<'p> {
 }
 
 /// The backward of `y = x · W + b`: adds `xᵀ · dy` and `Σ dy` to the layer's gradients and,
-/// when asked, `dy · Wᵀ` to `dx`.
+/// when asked (`(dx, scratch)`), `dy · Wᵀ` to `dx`.
 fn linear_backward(
     p: &[f32],
     l: &LayerSpan,
@@ -328,7 +380,7 @@ fn linear_backward(
     dy: &[f32],
     rows: usize,
     grads: &mut [f32],
-    dx: Option<&mut Vec<f32>>,
+    dx: Option<(&mut Vec<f32>, &mut Vec<f32>)>,
 ) {
     let (fi, fo) = (l.fan_in, l.fan_out);
     let dy = &dy[..rows * fo];
@@ -344,10 +396,10 @@ fn linear_backward(
             *g += v;
         }
     }
-    if let Some(dx) = dx {
-        // `dy · Wᵀ` as a plain product with `W` transposed (`fo × fi`).
+    if let Some((dx, wt)) = dx {
+        // `dy · Wᵀ` as a plain product with `W` transposed (`fo × fi`, into the reused `wt`).
         let w = &p[l.weight..l.weight + fi * fo];
-        let mut wt = vec![0.0f32; fi * fo];
+        wt.resize(fi * fo, 0.0);
         for (q, row) in w.chunks_exact(fo).enumerate() {
             for (o, &v) in row.iter().enumerate() {
                 wt[o * fi + q] = v;
@@ -356,7 +408,7 @@ fn linear_backward(
         matmul(
             MatMut::new(&mut dx[..rows * fi], rows, fi),
             MatRef::new(dy, rows, fo),
-            MatRef::new(&wt, fo, fi),
+            MatRef::new(wt, fo, fi),
             Accumulate::Add,
         );
     }
